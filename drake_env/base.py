@@ -1,0 +1,254 @@
+"""ArmCubeEnv: the Gymnasium env shared by Pick-and-Lift and Reach (the task supplies reward and reset)."""
+
+from __future__ import annotations
+
+import logging
+
+import gymnasium as gym
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from models import robot as robot_model
+from models.observation import OBS_DIM, OBSERVATION_LAYOUT
+
+from .scene import PhysicsConfig, Scene
+
+log = logging.getLogger(__name__)
+
+R_WTCP_DOWN = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+"""The held TCP orientation: approach axis straight down, closing axis along world x."""
+MAX_TCP_STEP_M = 0.03
+"""ee_delta: the largest TCP displacement per step and axis (an action component of ±1), m."""
+MAX_FINGER_STEP_M = 0.008
+"""The finger target moves at most this far per control step (a rate limit, so closing does not slam the cube)."""
+MAX_JOINT_STEP_RAD = 0.05
+"""joint_delta: the largest joint increment per step (an action component of ±1), rad."""
+WORKSPACE_LOW = np.array([0.05, -0.25, 0.012])
+WORKSPACE_HIGH = np.array([0.50, 0.40, 0.40])
+"""The commanded TCP position is clipped to this box (m); its z floor keeps the fingertips 2 mm above the table."""
+GRASP_FORCE_N = 1.0
+"""Grasp: each finger pad presses on the cube with at least this contact force."""
+CUBE_REGION = (np.array([-0.6, -0.8, -0.05]), np.array([1.0, 0.8, 1.0]))
+"""A cube outside this box (m) is a simulation failure (it left the workspace)."""
+
+_OBS_LOW = np.full(OBS_DIM, -2.0, np.float32)
+_OBS_HIGH = np.full(OBS_DIM, 2.0, np.float32)
+for _name, _lim in (("joint_pos", 6.5), ("joint_vel", 20.0), ("finger_vel", 2.0), ("cube_vel", 10.0), ("cube_angvel", 60.0)):
+    _OBS_LOW[OBSERVATION_LAYOUT[_name]], _OBS_HIGH[OBSERVATION_LAYOUT[_name]] = -_lim, _lim
+_OBS_LOW[OBSERVATION_LAYOUT["finger_pos"]] = -0.01
+_OBS_HIGH[OBSERVATION_LAYOUT["finger_pos"]] = 0.06
+for _name in ("tcp_quat", "cube_quat"):
+    _OBS_LOW[OBSERVATION_LAYOUT[_name]], _OBS_HIGH[OBSERVATION_LAYOUT[_name]] = -1.0, 1.0
+
+
+class ArmCubeEnv(gym.Env):
+    """UR3 + two-finger gripper + 4 cm cube on a table, simulated by Drake.
+
+    ## Action Space
+    ``action_mode="ee_delta"`` (default): ``Box(-1, 1, (4,))``. Components 0–2 move the commanded TCP
+    position by up to :data:`MAX_TCP_STEP_M` (3 cm) per step along world x, y, z; the commanded position is
+    clipped to the workspace box. Orientation is held top-down (:data:`R_WTCP_DOWN`) by damped
+    least-squares differential IK to joint targets. Component 3 is the gripper: −1 fully open (pads 4.5 cm
+    from the mid-plane), +1 closed (finger target 0, squeezing with up to 20 N).
+    ``action_mode="joint_delta"``: ``Box(-1, 1, (7,))``: six joint-target increments of up to
+    :data:`MAX_JOINT_STEP_RAD` (0.05 rad) per step, then the gripper as above.
+
+    ## Observation Space
+    A flat float32 ``Box`` of 39 values with finite bounds, named by ``observation_layout`` (name → slice;
+    see :mod:`models.observation` for units): joint_pos, joint_vel, finger_pos, finger_vel, tcp_pos, tcp_quat,
+    cube_pos, cube_quat, cube_vel, cube_angvel, target_pos. Values are clipped to the bounds.
+
+    ## Rewards, Starting State, Episode End
+    Given by the task subclass. Success terminates; the registered time limit truncates. A simulation
+    failure (solver exception, non-finite state, cube out of the workspace) ends the episode with
+    ``truncated=True`` and ``info["sim_failure"] = True``; ``step`` never raises for it. A non-finite
+    action raises ``ValueError``.
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+
+    def __init__(self, action_mode: str = "ee_delta", render_mode: str | None = None, physics: PhysicsConfig | None = None):
+        if action_mode not in ("ee_delta", "joint_delta"):
+            raise ValueError(f"action_mode must be 'ee_delta' or 'joint_delta', got {action_mode!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.action_mode = action_mode
+        self.render_mode = render_mode
+        self.physics = physics or PhysicsConfig()
+        meshcat = None
+        if render_mode == "human":
+            from pydrake.geometry import StartMeshcat
+
+            meshcat = StartMeshcat()
+        self.scene = Scene(self.physics, rgb=render_mode == "rgb_array", meshcat=meshcat)
+        self.observation_layout = dict(OBSERVATION_LAYOUT)
+        self.observation_space = gym.spaces.Box(_OBS_LOW, _OBS_HIGH, dtype=np.float32)
+        n = 4 if action_mode == "ee_delta" else 7
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
+        self._q_cmd = np.zeros(6)
+        self._p_cmd = np.zeros(3)
+        self._desired = np.zeros(16)
+        self._obs = np.zeros(OBS_DIM, np.float32)
+        self._home_q = self._solve_home()
+        self._recording = False
+
+    # ----------------------------------------------------------------- kinematics helpers
+    def _solve_home(self) -> np.ndarray:
+        q = np.array(robot_model.HOME_Q, float)
+        for _ in range(50):
+            q = self._ik_step(q, np.array([0.25, 0.11, 0.22]), max_step=0.3)
+        return q
+
+    def _ik_step(self, q: np.ndarray, p_des: np.ndarray, max_step: float = 0.25) -> np.ndarray:
+        """One damped least-squares step of the 6-joint arm toward (p_des, R_WTCP_DOWN)."""
+        s = self.scene
+        plant, ctx = s.plant, s.ik_context
+        plant.SetPositions(ctx, s.robot, np.r_[q, 0.0, 0.0])
+        X = s.tcp_frame.CalcPoseInWorld(ctx)
+        err_p = p_des - X.translation()
+        R_err = RotationMatrix(R_WTCP_DOWN) @ X.rotation().inverse()
+        aa = R_err.ToAngleAxis()
+        err_w = aa.axis() * aa.angle()
+        J = plant.CalcJacobianSpatialVelocity(
+            ctx, JacobianWrtVariable.kV, s.tcp_frame, np.zeros(3), plant.world_frame(), plant.world_frame()
+        )[:, :6]
+        err = np.r_[err_w, err_p]
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), err)
+        dq = np.clip(dq, -max_step, max_step)
+        return np.clip(q + dq, s.robot_q_lower[:6], s.robot_q_upper[:6])
+
+    def tcp_pose(self, q: np.ndarray) -> RigidTransform:
+        """Drake's pose of the ``tcp`` frame for arm joints ``q`` (6,) (fingers at 0)."""
+        s = self.scene
+        s.plant.SetPositions(s.ik_context, s.robot, np.r_[q, 0.0, 0.0])
+        return s.tcp_frame.CalcPoseInWorld(s.ik_context)
+
+    # ----------------------------------------------------------------- state
+    def _set_state(self, q_arm, fingers, cube_xyz, cube_yaw, target_xyz):
+        s = self.scene
+        plant, ctx = s.plant, s.plant_context
+        s.context.SetTime(0.0)
+        plant.SetPositions(ctx, s.robot, np.r_[q_arm, fingers])
+        plant.SetVelocities(ctx, s.robot, np.zeros(8))
+        X_WC = RigidTransform(RollPitchYaw(0, 0, cube_yaw), np.asarray(cube_xyz, float))
+        plant.SetFreeBodyPose(ctx, s.cube_body, X_WC)
+        plant.SetFreeBodySpatialVelocity(ctx, s.cube_body, _zero_spatial_velocity())
+        plant.SetFreeBodyPose(ctx, s.target_body, RigidTransform(np.asarray(target_xyz, float)))
+        plant.SetFreeBodySpatialVelocity(ctx, s.target_body, _zero_spatial_velocity())
+        self._q_cmd = np.array(q_arm, float)
+        self._p_cmd = self.tcp_pose(self._q_cmd).translation().copy()
+        self._desired[:6] = self._q_cmd
+        self._desired[6:8] = fingers
+        self._desired[8:] = 0.0
+        s.desired_state_port.FixValue(ctx, self._desired)
+        s.simulator.Initialize()
+
+    def _observe(self) -> np.ndarray:
+        s = self.scene
+        plant, ctx = s.plant, s.plant_context
+        L, o = OBSERVATION_LAYOUT, self._obs
+        q = plant.GetPositions(ctx, s.robot)
+        v = plant.GetVelocities(ctx, s.robot)
+        o[L["joint_pos"]], o[L["finger_pos"]] = q[:6], q[6:]
+        o[L["joint_vel"]], o[L["finger_vel"]] = v[:6], v[6:]
+        X_WT = s.tcp_frame.CalcPoseInWorld(ctx)
+        o[L["tcp_pos"]] = X_WT.translation()
+        o[L["tcp_quat"]] = X_WT.rotation().ToQuaternion().wxyz()
+        X_WC = plant.EvalBodyPoseInWorld(ctx, s.cube_body)
+        o[L["cube_pos"]] = X_WC.translation()
+        o[L["cube_quat"]] = X_WC.rotation().ToQuaternion().wxyz()
+        V = plant.EvalBodySpatialVelocityInWorld(ctx, s.cube_body)
+        o[L["cube_vel"]], o[L["cube_angvel"]] = V.translational(), V.rotational()
+        o[L["target_pos"]] = plant.EvalBodyPoseInWorld(ctx, s.target_body).translation()
+        np.clip(o, _OBS_LOW, _OBS_HIGH, out=o)
+        return o.copy()
+
+    def finger_cube_forces(self) -> np.ndarray:
+        """Magnitude (N) of the contact force between each finger pad and the cube, from Drake's contact results."""
+        s = self.scene
+        results = s.plant.get_contact_results_output_port().Eval(s.plant_context)
+        forces = np.zeros(2)
+        for i in range(results.num_hydroelastic_contacts()):
+            info = results.hydroelastic_contact_info(i)
+            surface = info.contact_surface()
+            ids = {surface.id_M(), surface.id_N()}
+            if ids & s.cube_geometries:
+                for k in range(2):
+                    if ids & s.finger_geometries[k]:
+                        forces[k] += np.linalg.norm(info.F_Ac_W().translational())
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            bodies = {info.bodyA_index(), info.bodyB_index()}
+            if s.cube_body.index() in bodies:
+                for k in range(2):
+                    if s.finger_bodies[k].index() in bodies:
+                        forces[k] += np.linalg.norm(info.contact_force())
+        return forces
+
+    def is_grasped(self) -> bool:
+        """Both finger pads press on the cube with at least :data:`GRASP_FORCE_N` each."""
+        return bool(np.all(self.finger_cube_forces() >= GRASP_FORCE_N))
+
+    # ----------------------------------------------------------------- gym API
+    def _apply_action(self, action: np.ndarray) -> None:
+        gripper = float(action[-1])
+        if self.action_mode == "ee_delta":
+            self._p_cmd = np.clip(self._p_cmd + action[:3] * MAX_TCP_STEP_M, WORKSPACE_LOW, WORKSPACE_HIGH)
+            q = self._q_cmd
+            for _ in range(2):
+                q = self._ik_step(q, self._p_cmd)
+            self._q_cmd = q
+        else:
+            s = self.scene
+            self._q_cmd = np.clip(self._q_cmd + action[:6] * MAX_JOINT_STEP_RAD, s.robot_q_lower[:6], s.robot_q_upper[:6])
+        self._desired[:6] = self._q_cmd
+        goal = robot_model.FINGER_OPEN_M * (1.0 - gripper) / 2.0
+        current = self._desired[6]
+        self._desired[6:8] = current + np.clip(goal - current, -MAX_FINGER_STEP_M, MAX_FINGER_STEP_M)
+
+    def _check_action(self, action) -> np.ndarray:
+        action = np.asarray(action, dtype=np.float64).reshape(-1)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be finite, got {action.tolist()}")
+        return np.clip(action, -1.0, 1.0)
+
+    def _advance(self) -> str | None:
+        """Run one control period. Returns a failure reason, or None."""
+        s = self.scene
+        s.desired_state_port.FixValue(s.plant_context, self._desired)
+        try:
+            s.simulator.AdvanceTo(s.context.get_time() + self.physics.control_dt)
+        except RuntimeError as exc:  # Drake solver failures surface as RuntimeError
+            return f"solver: {exc}"
+        x = s.plant.GetPositions(s.plant_context)
+        if not np.all(np.isfinite(x)) or not np.all(np.isfinite(s.plant.GetVelocities(s.plant_context))):
+            return "non-finite state"
+        p = s.plant.EvalBodyPoseInWorld(s.plant_context, s.cube_body).translation()
+        if np.any(p < CUBE_REGION[0]) or np.any(p > CUBE_REGION[1]):
+            return "cube left the workspace"
+        return None
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            s = self.scene
+            image = s.camera.color_image_output_port().Eval(s.camera.GetMyContextFromRoot(s.context))
+            return np.array(image.data[:, :, :3], dtype=np.uint8, copy=True)
+        if self.render_mode == "human":
+            self.scene.diagram.ForcedPublish(self.scene.context)
+        return None
+
+    def close(self):
+        self.scene = None
+        super().close()
+
+
+def _zero_spatial_velocity():
+    from pydrake.multibody.math import SpatialVelocity
+
+    return SpatialVelocity(np.zeros(3), np.zeros(3))

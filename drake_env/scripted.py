@@ -1,0 +1,105 @@
+"""A scripted expert for ``ee_delta`` mode that solves both tasks from the observation alone.
+
+``python -m drake_env.scripted --episodes 20`` runs it on Pick-and-Lift and prints its success rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+import gymnasium as gym
+import numpy as np
+
+from models import robot as robot_model
+from models.observation import OBSERVATION_LAYOUT as L
+
+from .base import MAX_TCP_STEP_M
+
+log = logging.getLogger(__name__)
+
+HOVER_M = 0.06
+"""Approach height of the TCP above the cube centre before descending."""
+
+
+class Expert:
+    """A small state machine ``obs -> action``, stateless across calls (the phase is read from ``obs``).
+
+    Phases: approach above the cube (open) → descend to the cube centre → close → carry to the target
+    (Pick-and-Lift), or straight to the target (Reach). ``hold=True`` stops moving once grasped (the
+    "grasp and hold still" policy used to test the reward's middle range).
+    """
+
+    def __init__(self, env: gym.Env, hold: bool = False, gain: float = 1.0):
+        base = env.unwrapped
+        if getattr(base, "action_mode", None) != "ee_delta":
+            raise ValueError("Expert needs action_mode='ee_delta'")
+        self.reach_only = type(base).__name__ == "ReachEnv"
+        self.hold = hold
+        self.gain = gain
+
+    def _move(self, tcp, goal, gripper):
+        delta = np.clip(self.gain * (goal - tcp) / MAX_TCP_STEP_M, -1.0, 1.0)
+        return np.r_[delta, gripper].astype(np.float32)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        tcp, cube, target = obs[L["tcp_pos"]], obs[L["cube_pos"]], obs[L["target_pos"]]
+        fingers = obs[L["finger_pos"]]
+        if self.reach_only:
+            return self._move(tcp, target, -1.0)
+        err = cube - tcp
+        xy_err, z_err = np.linalg.norm(err[:2]), abs(err[2])
+        half_width = 0.5 * np.sqrt(2) * 0.04 + 0.002
+        closed_on_cube = np.all(fingers < half_width) and np.all(fingers > 0.015) and xy_err < 0.02 and z_err < 0.02
+        if closed_on_cube and np.all(np.abs(obs[L["finger_vel"]]) < 0.02):
+            if self.hold:
+                return np.array([0, 0, 0, 1.0], np.float32)
+            return self._move(tcp, target, 1.0)
+        if xy_err < 0.008 and z_err < 0.008:
+            return np.array([0, 0, 0, 1.0], np.float32)  # close
+        if np.all(fingers < robot_model.FINGER_OPEN_M - 0.005):
+            return self._move(tcp, tcp + np.array([0, 0, 0.02]), -1.0)  # re-open while backing off
+        if xy_err < 0.01:
+            return self._move(tcp, cube, -1.0)  # descend
+        return self._move(tcp, np.r_[cube[:2], cube[2] + HOVER_M], -1.0)  # approach from above
+
+
+def run_episodes(env: gym.Env, policy, episodes: int, seed: int = 0) -> list[dict]:
+    """Run ``episodes`` seeded episodes; returns per-episode ``{return, success, steps, stage}``."""
+    out = []
+    for i in range(episodes):
+        obs, info = env.reset(seed=seed + i)
+        total, stage, done, steps = 0.0, 0, False, 0
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(policy(obs))
+            total += reward
+            steps += 1
+            stage = max(stage, info.get("stage", 0))
+            done = terminated or truncated
+        out.append({"return": total, "success": bool(info["is_success"]), "steps": steps, "stage": stage})
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    import drake_env  # noqa: F401  (registers the envs)
+
+    parser = argparse.ArgumentParser(prog="ebeac-expert", description="Run the scripted expert and print its success rate.")
+    parser.add_argument("--env", default="drake_env/PickAndLift-v0", choices=["drake_env/PickAndLift-v0", "drake_env/Reach-v0"])
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        print("ebeac-expert: --episodes must be at least 1", file=sys.stderr)
+        return 2
+    env = gym.make(args.env)
+    results = run_episodes(env, Expert(env), args.episodes, args.seed)
+    env.close()
+    rate = np.mean([r["success"] for r in results])
+    mean_return = np.mean([r["return"] for r in results])
+    print(f"{args.env}: expert success rate {rate:.0%} over {args.episodes} episodes, mean return {mean_return:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

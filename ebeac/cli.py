@@ -1,0 +1,119 @@
+"""``ebeac-train``: the command line, generated from :class:`ebeac.config.TrainConfig` (help = field docstrings).
+
+Every flag defaults to "not given" so that ``--preset`` values, per-algorithm defaults (ε = 0.2 for ebeac-diayn)
+and ``--resume`` (which takes the run's ``config.json``) are only overridden by what the user actually typed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import inspect
+import logging
+import sys
+import types
+from collections.abc import Sequence
+from typing import Any, NoReturn, Union, get_args, get_origin, get_type_hints
+
+from ebeac.config import ALGOS, PRESETS, TrainConfig
+
+FLAG_NAMES: dict[str, list[str]] = {
+    "env_id": ["--env", "--env-id"],
+    "diayn_lambda": ["--lambda", "--diayn-lambda"],
+    "skills": ["--skills", "-K"],
+}
+"""Flags that differ from ``--field-name``."""
+SKIPPED = {"extra"}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        """One line on stderr and exit status 2 (argparse prints usage too)."""
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """Docstrings written under dataclass fields (``x: int = 1`` followed by a string literal)."""
+    tree = ast.parse(inspect.getsource(cls))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for node, nxt in zip(body, body[1:], strict=False):
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            if isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str):
+                docs[node.target.id] = " ".join(nxt.value.value.split())
+    return docs
+
+
+def _base_type(hint: Any) -> Any:
+    if get_origin(hint) in (Union, types.UnionType):
+        args = [a for a in get_args(hint) if a is not type(None)]
+        return args[0]
+    return hint
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="ebeac-train", description="Train SAC, EBE-AC, DIAYN or EBE-AC + DIAYN.")
+    parser.add_argument("--resume", metavar="RUN_DIR", default=argparse.SUPPRESS, help="continue a run exactly")
+    parser.add_argument("--preset", choices=sorted(PRESETS), default=argparse.SUPPRESS, help="named defaults")
+    docs, hints = field_docs(TrainConfig), get_type_hints(TrainConfig)
+    for f in dataclasses.fields(TrainConfig):
+        if f.name in SKIPPED:
+            continue
+        flags = FLAG_NAMES.get(f.name, ["--" + f.name.replace("_", "-")])
+        kind = _base_type(hints[f.name])
+        default = f.default
+        help_text = f"{docs.get(f.name, '')} (default: {default})".replace("%", "%%")
+        kwargs: dict[str, Any] = {"dest": f.name, "default": argparse.SUPPRESS, "help": help_text}
+        if kind is bool:
+            kwargs["action"] = argparse.BooleanOptionalAction
+        else:
+            kwargs["type"] = kind
+            kwargs["metavar"] = f.name.upper()
+        if f.name == "algo":
+            kwargs["choices"] = ALGOS
+        parser.add_argument(*flags, **kwargs)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``ebeac-train``; returns the exit status (2 for a user's mistake)."""
+    from ebeac.envs import EnvSpecError
+    from ebeac.runio import UserInputError
+    from ebeac.train import NonFiniteLossError, Trainer
+
+    args = vars(build_parser().parse_args(argv))
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    resume = args.pop("resume", None)
+    preset = args.pop("preset", None)
+    try:
+        if resume is not None:
+            if preset is not None:
+                raise UserInputError("--preset cannot be combined with --resume (the run's config.json is used)")
+            trainer = Trainer.resume(resume, overrides=args)
+        else:
+            values: dict[str, Any] = dict(PRESETS[preset]) if preset else {}
+            values.update(args)
+            trainer = Trainer(TrainConfig(**values))
+    except (UserInputError, EnvSpecError) as exc:
+        print(f"ebeac-train: error: {exc}", file=sys.stderr)
+        return 2
+    from tqdm.contrib.logging import logging_redirect_tqdm
+
+    print(f"run dir: {trainer.run_dir}")
+    try:
+        with logging_redirect_tqdm():
+            row = trainer.train()
+    except NonFiniteLossError as exc:
+        print(f"ebeac-train: error: {exc}", file=sys.stderr)
+        return 1
+    if row:
+        print(
+            f"done: env_steps={row['env_steps']} headline success={row.get('eval_headline_success', float('nan')):.2f} "
+            f"return={row.get('eval_headline_return', float('nan')):.2f}  ({trainer.run_dir})"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,170 @@
+"""Configuration dataclasses for the learners and the trainer (CleanRL style: one docstring per field).
+
+The command line (:mod:`ebeac.cli`) is generated from :class:`TrainConfig`; ``config.json`` in a run directory is
+``dataclasses.asdict`` of it, so a run can be reproduced from that file alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+ALGOS: tuple[str, ...] = ("sac", "ebeac", "diayn", "ebeac-diayn")
+"""Valid values of :attr:`TrainConfig.algo`."""
+
+DEFAULT_EPSILON: dict[str, float] = {"ebeac": 0.1, "ebeac-diayn": 0.2}
+"""Paper footnote 6: the best ε was 0.1 for EBE-AC and 0.2 for EBE-AC + DIAYN."""
+
+HEADLINE_POLICY: dict[str, str] = {"sac": "pi_s", "ebeac": "pi_s", "diayn": "pi_s", "ebeac-diayn": "pi_s"}
+"""The policy whose evaluation is the run's headline number (``eval_headline_*`` columns).
+
+Choice: fixed before any run. For EBE-AC it is π_s, the policy that collects 1 − ε of the data and is the
+"SAC part" of the method; π_z is always evaluated and logged next to it. With DIAYN the headline is the mean over
+all skills of that policy (no post-hoc choice of the best skill).
+"""
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "smoke": dict(
+        total_steps=600,
+        learning_starts=200,
+        eval_every=600,
+        eval_episodes=1,
+        batch_size=64,
+        hidden=64,
+        skills=2,
+    ),
+}
+"""Named overrides of the defaults; ``smoke`` finishes in under a minute on PickAndLift."""
+
+
+def uses_heuristics(algo: str) -> bool:
+    """Whether ``algo`` has a heuristic-conditioned policy π_z (and so needs z)."""
+    return algo in ("ebeac", "ebeac-diayn")
+
+
+def uses_skills(algo: str) -> bool:
+    """Whether ``algo`` has the DIAYN add-on."""
+    return algo in ("diayn", "ebeac-diayn")
+
+
+@dataclass
+class TrainConfig:
+    """Everything needed to rerun a training run. Defaults are a full experiment."""
+
+    algo: str = "ebeac"
+    """Learner: ``sac`` | ``ebeac`` | ``diayn`` (SAC + DIAYN add-on) | ``ebeac-diayn``."""
+    env_id: str = "drake_env/PickAndLift-v0"
+    """Gymnasium id. ``drake_env/...`` ids are registered by importing ``drake_env`` (done lazily)."""
+    heuristics: str = "distance,alignment,grasp"
+    """Comma-separated heuristic set building z = f(s), in that order. Ignored (treated as empty) by sac/diayn."""
+    epsilon: float | None = None
+    """Eq. 5: probability of acting with π_z at each environment step. None: 0.1 (ebeac), 0.2 (ebeac-diayn)."""
+    total_steps: int = 300_000
+    """Environment steps (transitions, summed over vector envs) to collect."""
+    seed: int = 1
+    """Seed of torch, numpy generators, replay sampling and environments."""
+    num_envs: int = 1
+    """Parallel training environments (SyncVectorEnv for 1, AsyncVectorEnv above)."""
+    device: str = "auto"
+    """Torch device; ``auto`` picks cuda when available."""
+    torch_deterministic: bool = True
+    """Set ``torch.backends.cudnn.deterministic`` and friends (exact CPU reruns and resumes)."""
+
+    buffer_size: int = 1_000_000
+    """Replay capacity in transitions (numpy arrays; pages are only committed as they fill)."""
+    batch_size: int = 256
+    """Minibatch size of every gradient step."""
+    actor_lr: float = 3e-4
+    """Adam learning rate of the actors."""
+    critic_lr: float = 3e-4
+    """Adam learning rate of the critics."""
+    temperature_lr: float = 3e-4
+    """Adam learning rate of the log-temperatures (log α; log w_s, log w_z)."""
+    discriminator_lr: float = 3e-4
+    """Adam learning rate of the DIAYN discriminator q(c|s)."""
+    gamma: float = 0.99
+    """Discount factor γ."""
+    tau: float = 0.005
+    """Polyak coefficient of the target critics (Alg. 1 l.19)."""
+    utd: float = 1.0
+    """Gradient steps per environment step (update-to-data ratio); fractional values accumulate."""
+    learning_starts: int = 5_000
+    """Environment steps of uniform random actions before the first gradient step."""
+    hidden: int = 256
+    """Width of every hidden layer of actors, critics and discriminator."""
+    depth: int = 2
+    """Number of hidden layers."""
+    init_temperature: float = 1.0
+    """Initial α (SAC) and initial w_s, w_z (EBE-AC)."""
+    target_entropy: float | None = None
+    """SAC target entropy; None means −dim(A) (Haarnoja et al. 2018b)."""
+
+    delta: float = 0.0
+    """Eq. 15 margin δ in h_s − h_z ≥ δ (paper: 0). Choice: exposed as a config field."""
+    h_z_min: float = 0.0
+    """Eq. 16 lower bound H_z in h_z ≥ H_z (paper: 0). Choice: exposed as a config field."""
+
+    skills: int = 5
+    """DIAYN: number of skills K (c ~ Uniform{0..K-1} per episode)."""
+    diayn_lambda: float = 1.0
+    """DIAYN: weight λ of the bonus log q(c|s') − log p(c) added to the env reward at sample time."""
+
+    eval_every: int = 10_000
+    """Environment steps between evaluations (and checkpoints; a training segment, see ``ebeac.train``)."""
+    eval_episodes: int = 10
+    """Deterministic episodes per evaluated policy (per skill with DIAYN)."""
+    eval_seed_offset: int = 10**6
+    """Evaluation episode k is reset with seed ``seed + eval_seed_offset + k``, identical at every evaluation."""
+    run_dir: str | None = None
+    """Output directory; None: ``runs/<algo>-<env>-s<seed>-<time>``."""
+    tensorboard: bool = True
+    """Write TensorBoard event files into the run directory."""
+    progress: bool = True
+    """Show a tqdm progress bar."""
+
+    extra: dict[str, Any] = field(default_factory=dict)
+    """Free-form metadata stored with the run (e.g. sweep trial id); not used by training."""
+
+    def __post_init__(self) -> None:
+        if self.epsilon is None:
+            self.epsilon = DEFAULT_EPSILON.get(self.algo, 0.0)
+
+    @property
+    def effective_heuristics(self) -> str:
+        """The heuristic set the learner actually uses: ``heuristics`` for EBE-AC algos, else ``""``."""
+        return self.heuristics if uses_heuristics(self.algo) else ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError`` naming them."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"unknown config keys {unknown}")
+        return cls(**data)
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` with one line saying what is wrong and what is valid."""
+        if self.algo not in ALGOS:
+            raise ValueError(f"unknown algo {self.algo!r}; valid: {', '.join(ALGOS)}")
+        assert self.epsilon is not None
+        if not 0.0 <= self.epsilon <= 1.0:
+            raise ValueError(f"epsilon must be in [0, 1], got {self.epsilon}")
+        if uses_heuristics(self.algo) and not self.heuristics.strip():
+            raise ValueError(f"algo {self.algo!r} needs a non-empty --heuristics set (e.g. distance,alignment,grasp)")
+        positive = ("total_steps", "num_envs", "batch_size", "hidden", "depth", "eval_every", "buffer_size")
+        for name in positive:
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.eval_episodes < 0 or self.learning_starts < 0 or self.utd < 0:
+            raise ValueError("eval_episodes, learning_starts and utd must be >= 0")
+        if not 0.0 < self.tau <= 1.0 or not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"need 0 < tau <= 1 and 0 <= gamma <= 1, got tau={self.tau}, gamma={self.gamma}")
+        if uses_skills(self.algo) and self.skills < 1:
+            raise ValueError(f"skills must be >= 1 for {self.algo}, got {self.skills}")
+        if self.init_temperature <= 0:
+            raise ValueError(f"init_temperature must be > 0, got {self.init_temperature}")

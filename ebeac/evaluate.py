@@ -1,0 +1,163 @@
+"""Deterministic evaluation of each policy separately, and the ``ebeac-eval`` command.
+
+Evaluation episode k is reset with seed ``base_seed + k`` (by default ``seed + 10**6 + k``), so every evaluation
+sees the same starting states. Each policy (π_s; π_z for EBE-AC; every skill with DIAYN) is run on its own with
+tanh(mean) actions. Headline (fixed before the run, :data:`ebeac.config.HEADLINE_POLICY`): π_s, averaged over
+skills with DIAYN.
+
+:func:`run_episode` takes an ``on_step`` callback so video or replay recording can be added without touching
+the episode loop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from ebeac.config import HEADLINE_POLICY
+
+log = logging.getLogger(__name__)
+
+ActFn = Callable[[Any], np.ndarray]
+StepHook = Callable[[gym.Env, Any, float, dict], None]
+
+
+@dataclass
+class EvalResult:
+    """Outcome of the deterministic episodes of one policy (one skill)."""
+
+    returns: list[float] = field(default_factory=list)
+    """Undiscounted return of each episode."""
+    successes: list[float] = field(default_factory=list)
+    """``info["is_success"]`` at each episode's end (nan if the env does not report it)."""
+    lengths: list[int] = field(default_factory=list)
+    """Steps per episode."""
+
+    @property
+    def mean_return(self) -> float:
+        return float(np.mean(self.returns)) if self.returns else math.nan
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean(self.successes)) if self.successes else math.nan
+
+
+def run_episode(
+    env: gym.Env, act: ActFn, seed: int | None, on_step: StepHook | None = None
+) -> tuple[float, float, int]:
+    """One episode; returns (return, success, length). ``on_step(env, obs, reward, info)`` is called each step."""
+    from ebeac.envs import episode_success
+
+    obs, info = env.reset(seed=seed)
+    total, length = 0.0, 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(act(obs))
+        total += float(reward)
+        length += 1
+        if on_step is not None:
+            on_step(env, obs, float(reward), info)
+        if terminated or truncated:
+            return total, episode_success(info), length
+
+
+def run_episodes(
+    env: gym.Env, act: ActFn, episodes: int, base_seed: int, on_step: StepHook | None = None
+) -> EvalResult:
+    result = EvalResult()
+    for k in range(episodes):
+        ret, success, length = run_episode(env, act, base_seed + k, on_step)
+        result.returns.append(ret)
+        result.successes.append(success)
+        result.lengths.append(length)
+    return result
+
+
+def evaluation_names(policies: Sequence[str], skills: int) -> list[tuple[str, str, int]]:
+    """(column name, policy, skill) for every evaluated policy: ``pi_s``, ``pi_z``, or ``pi_s_c0``, ... with skills."""
+    if not skills:
+        return [(p, p, 0) for p in policies]
+    return [(f"{p}_c{c}", p, c) for p in policies for c in range(skills)]
+
+
+def evaluate_policy(
+    policy, env: gym.Env, episodes: int, base_seed: int, only: str | None = None
+) -> dict[str, EvalResult]:
+    """Deterministic episodes for every policy (and skill) of a :class:`ebeac.policy.Policy`, each on its own.
+
+    ``only`` restricts evaluation to one policy name (``pi_s`` or ``pi_z``).
+    """
+    results: dict[str, EvalResult] = {}
+    for name, pol, skill in evaluation_names(policy.policies, policy.skills):
+        if only is not None and pol != only:
+            continue
+        results[name] = run_episodes(env, lambda o, p=pol, c=skill: policy.act(o, True, p, c), episodes, base_seed)
+    return results
+
+
+def summarise(results: dict[str, EvalResult], policies: Sequence[str], skills: int, algo: str) -> dict[str, float]:
+    """Flat metrics: ``eval_<name>_success/_return`` per policy (and skill), skill means, and ``eval_headline_*``."""
+    row: dict[str, float] = {}
+    for name, res in results.items():
+        row[f"eval_{name}_success"] = res.success_rate
+        row[f"eval_{name}_return"] = res.mean_return
+    if skills:
+        for p in policies:
+            per_skill = [results[f"{p}_c{c}"] for c in range(skills)]
+            row[f"eval_{p}_success"] = float(np.mean([r.success_rate for r in per_skill]))
+            row[f"eval_{p}_return"] = float(np.mean([r.mean_return for r in per_skill]))
+    head = HEADLINE_POLICY[algo]
+    row["eval_headline_success"] = row[f"eval_{head}_success"]
+    row["eval_headline_return"] = row[f"eval_{head}_return"]
+    return row
+
+
+def format_table(results: dict[str, EvalResult]) -> str:
+    lines = [f"{'policy':<14} {'episodes':>8} {'success':>8} {'return':>12} {'return sd':>10}"]
+    for name, res in results.items():
+        sd = float(np.std(res.returns)) if res.returns else math.nan
+        lines.append(f"{name:<14} {len(res.returns):>8d} {res.success_rate:>8.2f} {res.mean_return:>12.2f} {sd:>10.2f}")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``ebeac-eval RUN_DIR_OR_CHECKPOINT --episodes N``: print success rate and return per policy."""
+    from ebeac.envs import EnvSpecError, make_env
+    from ebeac.policy import load_agent
+    from ebeac.runio import UserInputError
+
+    parser = argparse.ArgumentParser(prog="ebeac-eval", description=main.__doc__)
+    parser.add_argument("checkpoint", help="run directory or checkpoint file")
+    parser.add_argument("--episodes", type=int, default=10, help="deterministic episodes per policy (per skill)")
+    parser.add_argument("--seed", type=int, default=None, help="first episode seed (default: run seed + 10**6)")
+    parser.add_argument("--policy", default=None, help="evaluate only this policy (pi_s or pi_z)")
+    parser.add_argument("--device", default="cpu")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        if args.episodes < 1:
+            raise UserInputError(f"--episodes must be >= 1, got {args.episodes}")
+        policy = load_agent(args.checkpoint, device=args.device)
+        cfg = policy.config
+        if args.policy is not None and args.policy not in policy.policies:
+            raise UserInputError(f"unknown --policy {args.policy!r}; valid: {', '.join(policy.policies)}")
+        env = make_env(cfg.env_id, cfg.effective_heuristics)
+    except (UserInputError, EnvSpecError) as exc:
+        print(f"ebeac-eval: error: {exc}", file=sys.stderr)
+        return 2
+    base_seed = cfg.seed + cfg.eval_seed_offset if args.seed is None else args.seed
+    results = evaluate_policy(policy, env, args.episodes, base_seed, only=args.policy)
+    env.close()
+    print(format_table(results))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,389 @@
+"""The training loop: collection with vector envs, gradient steps, evaluation, logging, exact resume.
+
+Choice (exact resume): training runs in *segments* that end at every multiple of ``eval_every`` env steps (and at
+``total_steps``). At the start of segment k all training envs are reset with a seed derived from (seed, k); an
+episode still running at a segment's end is cut there, its last transition stored with ``terminated = 0`` (a
+truncation, so the critic bootstraps through it, like a time limit). The checkpoint is written at the segment
+boundary, after evaluation, with every other piece of state: networks, optimizers, log-temperatures, counters,
+torch RNG, the trainer's numpy generator (ε-draws of m, skills, warm-up actions), the replay buffer and its
+generator. Simulator state never needs saving, so ``--resume`` reproduces an uninterrupted run exactly on CPU.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import math
+import time
+from collections.abc import Callable
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from ebeac import runio
+from ebeac.agent import Agent
+from ebeac.buffer import ReplayBuffer
+from ebeac.config import TrainConfig, uses_heuristics, uses_skills
+from ebeac.envs import (
+    EnvSpecError,
+    check_env_id,
+    episode_success,
+    final_next_obs,
+    make_env,
+    make_vector_env,
+    obs_dims,
+    parse_heuristics,
+    split_obs,
+)
+from ebeac.evaluate import evaluate_policy, summarise
+from ebeac.policy import Policy
+
+log = logging.getLogger(__name__)
+
+UpdateHook = Callable[[int, dict[str, torch.Tensor]], None]
+
+
+class NonFiniteLossError(RuntimeError):
+    """A loss became NaN/inf; training stopped before writing any checkpoint after it."""
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    try:
+        device = torch.device(name)
+    except RuntimeError as exc:
+        raise runio.UserInputError(f"bad --device {name!r}: {exc}") from None
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise runio.UserInputError(f"--device {name!r} requested but CUDA is not available")
+    return device
+
+
+def default_run_dir(config: TrainConfig) -> Path:
+    env = config.env_id.replace("/", "_").replace(":", "_")
+    return Path("runs") / f"{config.algo}-{env}-s{config.seed}-{datetime.now():%Y%m%d-%H%M%S}"
+
+
+class Trainer:
+    """Trains one agent. ``Trainer(config).train()`` or ``Trainer.resume(run_dir).train()``.
+
+    Args:
+        config: the run configuration (validated here; ``run_dir`` None picks :func:`default_run_dir`).
+        on_update: optional ``hook(update_index, info)`` after every gradient step (tests, custom logging).
+    """
+
+    def __init__(self, config: TrainConfig, on_update: UpdateHook | None = None, _state: dict | None = None) -> None:
+        try:
+            config.validate()
+        except ValueError as exc:
+            raise runio.UserInputError(str(exc)) from None
+        self.config = config
+        self.on_update = on_update
+        self.device = resolve_device(config.device)
+        torch.backends.cudnn.deterministic = config.torch_deterministic
+        torch.backends.cudnn.benchmark = not config.torch_deterministic
+        check_env_id(config.env_id)
+        self.heuristic_names = parse_heuristics(config.effective_heuristics)
+        self.run_dir = Path(config.run_dir) if config.run_dir else default_run_dir(config)
+        config.run_dir = str(self.run_dir)
+        if _state is None and (self.run_dir / "checkpoints" / runio.STATE_FILE).exists():
+            raise runio.UserInputError(
+                f"{self.run_dir} already holds a run; use --resume {self.run_dir} or a new --run-dir"
+            )
+
+        torch.manual_seed(config.seed)
+        self.rng = np.random.default_rng(config.seed)
+        self.envs = make_vector_env(config.env_id, config.effective_heuristics, config.num_envs)
+        self.eval_env = None
+        self.state_dim, self.heuristic_dim = obs_dims(self.envs.single_observation_space)
+        if uses_heuristics(config.algo) and self.heuristic_dim == 0:
+            raise EnvSpecError(f"{config.env_id} with heuristics {config.heuristics!r} gives no heuristic features z")
+        space = self.envs.single_action_space
+        self.action_low, self.action_high = space.low.astype(np.float32), space.high.astype(np.float32)
+        self.agent = Agent(config, self.state_dim, self.heuristic_dim, self.action_low, self.action_high).to(
+            self.device
+        )
+        self.buffer = ReplayBuffer(config.buffer_size, self.state_dim, self.heuristic_dim, space.shape[0], config.seed)
+        self.policy = Policy(self.agent, self.device)
+        self.counters: dict[str, Any] = {"env_steps": 0, "episodes": 0, "updates": 0, "segment": 0, "wall_s": 0.0}
+        self.owed_updates = 0.0
+        self.recent: collections.deque[tuple[float, float]] = collections.deque(maxlen=20)
+        self.resumed = _state is not None
+        if _state is not None:
+            self._load_state(_state)
+        else:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            runio.write_json(self.run_dir / "config.json", config.to_dict())
+
+    # ------------------------------------------------------------------------------------------- resume
+    @classmethod
+    def resume(
+        cls, run_dir: str | Path, overrides: dict[str, Any] | None = None, on_update: UpdateHook | None = None
+    ) -> Trainer:
+        """Continue a run from ``checkpoints/state.pt``; ``overrides`` may change ``total_steps``, ``device``,
+        ``progress`` and ``tensorboard``; ``algo``/``env_id``/``heuristics`` must match the checkpoint."""
+        run_dir = Path(run_dir)
+        data = runio.read_config(run_dir)
+        path = run_dir / "checkpoints" / runio.STATE_FILE
+        if not path.is_file():
+            raise runio.CheckpointError(f"{run_dir}: no checkpoint {path} to resume from")
+        state = runio.load_checkpoint(path)
+        overrides = dict(overrides or {})
+        allowed = {"total_steps", "device", "progress", "tensorboard", "algo", "env_id", "heuristics"}
+        bad = sorted(set(overrides) - allowed)
+        if bad:
+            raise runio.UserInputError(
+                f"cannot change {', '.join(bad)} when resuming; allowed: {', '.join(sorted(allowed))}"
+            )
+        data.update(overrides)
+        data["run_dir"] = str(run_dir)
+        try:
+            config = TrainConfig.from_dict(data)
+        except (TypeError, ValueError) as exc:
+            raise runio.CheckpointError(f"{run_dir}/config.json: {exc}") from None
+        runio.check_compatible(state["meta"], str(config.algo), str(config.env_id), config.effective_heuristics, path)
+        return cls(config, on_update=on_update, _state=state)
+
+    def _meta(self) -> dict[str, Any]:
+        return {
+            "algo": self.config.algo,
+            "env_id": self.config.env_id,
+            "heuristics": self.config.effective_heuristics,
+            "state_dim": self.state_dim,
+            "heuristic_dim": self.heuristic_dim,
+            "action_low": self.action_low.tolist(),
+            "action_high": self.action_high.tolist(),
+            "env_steps": self.counters["env_steps"],
+            "torch": torch.__version__,
+        }
+
+    def _save(self) -> None:
+        ckpt = self.run_dir / "checkpoints"
+        meta, config = self._meta(), self.config.to_dict()
+        full = self.agent.full_state_dict()
+        state = {
+            "format": runio.CHECKPOINT_FORMAT,
+            "meta": meta,
+            "config": config,
+            "agent": full,
+            "buffer": self.buffer.state_dict(),
+            "trainer": {
+                "counters": dict(self.counters),
+                "owed_updates": self.owed_updates,
+                "recent": list(self.recent),
+            },
+            "rng": {
+                "numpy": self.rng.bit_generator.state,
+                "torch": torch.get_rng_state(),
+                "cuda": torch.cuda.get_rng_state_all() if self.device.type == "cuda" else [],
+            },
+        }
+        runio.save_checkpoint(ckpt / runio.STATE_FILE, state)
+        agent_only = {
+            "format": runio.CHECKPOINT_FORMAT,
+            "meta": meta,
+            "config": config,
+            "agent": {"modules": full["modules"]},
+        }
+        runio.save_checkpoint(ckpt / runio.AGENT_FILE, agent_only)
+
+    def _load_state(self, state: dict) -> None:
+        try:
+            self.agent.load_full_state_dict(state["agent"])
+            self.buffer.load_state_dict(state["buffer"])
+            self.counters.update(state["trainer"]["counters"])
+            self.owed_updates = float(state["trainer"]["owed_updates"])
+            self.recent.extend(tuple(x) for x in state["trainer"]["recent"])
+            self.rng.bit_generator.state = state["rng"]["numpy"]
+            torch.set_rng_state(state["rng"]["torch"])
+            if self.device.type == "cuda" and state["rng"]["cuda"]:
+                torch.cuda.set_rng_state_all(state["rng"]["cuda"])
+        except (KeyError, RuntimeError, ValueError, TypeError) as exc:
+            raise runio.CheckpointError(f"{self.run_dir}: checkpoint does not match this run ({exc})") from None
+
+    # ------------------------------------------------------------------------------------------- loop
+    def train(self) -> dict[str, float]:
+        """Run until ``total_steps``; returns the last metrics row. Closes the envs."""
+        from torch.utils.tensorboard import SummaryWriter
+        from tqdm.auto import tqdm
+
+        cfg, c = self.config, self.counters
+        writer = (
+            SummaryWriter(str(self.run_dir), purge_step=c["env_steps"] if self.resumed else None)
+            if cfg.tensorboard
+            else None
+        )
+        metrics = runio.MetricsCSV(self.run_dir / "metrics.csv", resume_at=c["env_steps"] if self.resumed else None)
+        bar = tqdm(
+            total=cfg.total_steps, initial=c["env_steps"], unit="step", disable=not cfg.progress, dynamic_ncols=True
+        )
+        row: dict[str, float] = {}
+        try:
+            while c["env_steps"] < cfg.total_steps:
+                boundary = min((c["env_steps"] // cfg.eval_every + 1) * cfg.eval_every, cfg.total_steps)
+                t0 = time.perf_counter()
+                seg = self._run_segment(boundary, bar, writer)
+                self._check_finite()
+                seg_wall = time.perf_counter() - t0
+                row = self._evaluate(seg, seg_wall)
+                c["segment"] += 1
+                c["wall_s"] += time.perf_counter() - t0
+                row["wall_s"] = c["wall_s"]
+                metrics.write(row)
+                if writer is not None:
+                    for key, value in row.items():
+                        if key not in ("env_steps",) and isinstance(value, float | int) and math.isfinite(value):
+                            writer.add_scalar(_tb_tag(key), value, c["env_steps"])
+                    writer.flush()
+                self._save()
+                log.info(
+                    "env_steps=%d headline success=%.2f return=%.2f",
+                    c["env_steps"],
+                    row["eval_headline_success"],
+                    row["eval_headline_return"],
+                )
+        finally:
+            bar.close()
+            if writer is not None:
+                writer.close()
+            self.close()
+        return row
+
+    def close(self) -> None:
+        self.envs.close()
+        if self.eval_env is not None:
+            self.eval_env.close()
+            self.eval_env = None
+
+    def _segment_seed(self) -> int:
+        return int(np.random.SeedSequence([self.config.seed, self.counters["segment"]]).generate_state(1)[0])
+
+    def _run_segment(self, boundary: int, bar, writer) -> dict[str, Any]:
+        """Collect (and learn) until ``env_steps >= boundary``; returns segment statistics."""
+        cfg, c, agent, n = self.config, self.counters, self.agent, self.config.num_envs
+        use_m, skills = uses_heuristics(cfg.algo), (cfg.skills if uses_skills(cfg.algo) else 0)
+        obs, _ = self.envs.reset(seed=self._segment_seed())
+        s, z = split_obs(obs, batched=True)
+        skill = self.rng.integers(0, skills, size=n) if skills else np.zeros(n, np.int64)
+        ep_return, ep_len = np.zeros(n), np.zeros(n, np.int64)
+        sums: dict[str, torch.Tensor] = {}
+        n_updates = steps = m_total = 0
+        returns, successes = [], []
+        last_check = time.perf_counter()
+        while c["env_steps"] < boundary:
+            m = (self.rng.random(n) < cfg.epsilon).astype(np.int64) if use_m else np.zeros(n, np.int64)
+            if c["env_steps"] < cfg.learning_starts:
+                action = self.rng.uniform(self.action_low, self.action_high, size=(n, self.action_low.size))
+            else:
+                to = lambda x: torch.from_numpy(x).to(self.device)  # noqa: E731
+                action = agent.act(to(s), to(z), to(skill) if skills else None, to(m)).cpu().numpy()
+            action = action.astype(np.float32)
+            next_obs, reward, terminated, truncated, infos = self.envs.step(action)
+            done = np.logical_or(terminated, truncated)
+            next_s, next_z = final_next_obs(next_obs, infos, done)
+            self.buffer.add(
+                m=m, s=s, z=z, a=action, r=reward, next_s=next_s, next_z=next_z, terminated=terminated, skill=skill
+            )
+            ep_return += reward
+            ep_len += 1
+            for i in np.flatnonzero(done):
+                success = episode_success(infos.get("final_info", {}), i)
+                returns.append(float(ep_return[i]))
+                successes.append(success)
+                self.recent.append((float(ep_return[i]), success))
+                c["episodes"] += 1
+                if writer is not None:
+                    writer.add_scalar("charts/episodic_return", ep_return[i], c["env_steps"] + n)
+                ep_return[i], ep_len[i] = 0.0, 0
+                if skills:
+                    skill[i] = self.rng.integers(0, skills)
+            s, z = split_obs(next_obs, batched=True)
+            c["env_steps"] += n
+            steps += n
+            m_total += int(m.sum())
+            if c["env_steps"] >= cfg.learning_starts:
+                self.owed_updates += cfg.utd * n
+                k = int(self.owed_updates)
+                self.owed_updates -= k
+                for _ in range(k):
+                    info = agent.update(self.buffer.sample(cfg.batch_size, self.device))
+                    for key, value in info.items():
+                        sums[key] = sums[key] + value if key in sums else value
+                    if self.on_update is not None:
+                        self.on_update(c["updates"], info)
+                    c["updates"] += 1
+                    n_updates += 1
+            bar.update(n)
+            now = time.perf_counter()
+            if now - last_check > 2.0:
+                last_check = now
+                self._check_finite()
+                if self.recent:
+                    rets, succ = zip(*self.recent, strict=True)
+                    bar.set_postfix(ret=f"{np.mean(rets):.1f}", succ=f"{_nanmean(succ):.2f}", refresh=False)
+        means = {}
+        if sums:
+            keys = list(sums)
+            values = (torch.stack([sums[k].float() for k in keys]) / n_updates).cpu().tolist()
+            means = dict(zip(keys, values, strict=True))
+        return {
+            "means": means,
+            "steps": steps,
+            "updates": n_updates,
+            "m_total": m_total,
+            "returns": returns,
+            "successes": successes,
+        }
+
+    def _check_finite(self) -> None:
+        if bool(self.agent.nonfinite):
+            c = self.counters
+            raise NonFiniteLossError(
+                f"non-finite loss by env step {c['env_steps']} (update {c['updates']}); training stopped; "
+                f"the last good checkpoint in {self.run_dir / 'checkpoints'} is intact"
+            )
+
+    def _evaluate(self, seg: dict[str, Any], seg_wall: float) -> dict[str, float]:
+        cfg, c = self.config, self.counters
+        row: dict[str, float] = {
+            "env_steps": c["env_steps"],
+            "episodes": c["episodes"],
+            "updates": c["updates"],
+            "wall_s": 0.0,
+        }
+        row["env_steps_per_s"] = seg["steps"] / seg_wall if seg_wall > 0 else math.nan
+        row["updates_per_s"] = seg["updates"] / seg_wall if seg_wall > 0 else math.nan
+        row["train_return"] = float(np.mean(seg["returns"])) if seg["returns"] else math.nan
+        row["train_success"] = _nanmean(seg["successes"])
+        row["pi_z_fraction"] = seg["m_total"] / seg["steps"] if seg["steps"] else math.nan
+        if cfg.eval_episodes > 0:
+            if self.eval_env is None:
+                self.eval_env = make_env(cfg.env_id, cfg.effective_heuristics)
+            self.agent.eval()
+            results = evaluate_policy(self.policy, self.eval_env, cfg.eval_episodes, cfg.seed + cfg.eval_seed_offset)
+            self.agent.train()
+            row.update(summarise(results, self.agent.policies, self.agent.n_skills, cfg.algo))
+        w = self.agent.log_w.detach().exp().cpu().tolist()
+        row["w_s"], row["w_z"] = w[0], (w[1] if len(w) > 1 else math.nan)
+        for key in self.agent.info_keys():
+            if key not in ("w_s", "w_z"):
+                row[key] = seg["means"].get(key, math.nan)
+        return row
+
+
+def _nanmean(values) -> float:
+    """Mean ignoring nan (envs without ``is_success``); nan for no finite value, without numpy's warning."""
+    arr = np.asarray(values, dtype=float)
+    arr = arr[~np.isnan(arr)]
+    return float(arr.mean()) if arr.size else math.nan
+
+
+def _tb_tag(key: str) -> str:
+    if key.startswith("eval_"):
+        return "eval/" + key[5:]
+    if "loss" in key:
+        return "losses/" + key
+    return "charts/" + key

@@ -71,7 +71,13 @@ class ArmCubeEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
 
-    def __init__(self, action_mode: str = "ee_delta", render_mode: str | None = None, physics: PhysicsConfig | None = None):
+    def __init__(
+        self,
+        action_mode: str = "ee_delta",
+        render_mode: str | None = None,
+        physics: PhysicsConfig | None = None,
+        record: bool = False,
+    ):
         if action_mode not in ("ee_delta", "joint_delta"):
             raise ValueError(f"action_mode must be 'ee_delta' or 'joint_delta', got {action_mode!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -80,7 +86,7 @@ class ArmCubeEnv(gym.Env):
         self.render_mode = render_mode
         self.physics = physics or PhysicsConfig()
         meshcat = None
-        if render_mode == "human":
+        if render_mode == "human" or record:
             from pydrake.geometry import StartMeshcat
 
             meshcat = StartMeshcat()
@@ -233,6 +239,35 @@ class ArmCubeEnv(gym.Env):
         if np.any(p < CUBE_REGION[0]) or np.any(p > CUBE_REGION[1]):
             return "cube left the workspace"
         return None
+
+    # ----------------------------------------------------------------- replays
+    def start_recording(self) -> None:
+        """Start recording a Meshcat animation (needs ``record=True`` or ``render_mode="human"``)."""
+        if self.scene.meshcat is None:
+            raise RuntimeError("recording needs a Meshcat: make the env with record=True or render_mode='human'")
+        self.scene.visualizer.DeleteRecording()
+        self.scene.visualizer.StartRecording(set_transforms_while_recording=self.render_mode == "human")
+        self._recording = True
+
+    def save_recording(self, path) -> None:
+        """Stop recording and write it as one self-contained HTML file (plays in a browser, no server)."""
+        import os
+        import tempfile
+        from pathlib import Path
+
+        if not self._recording:
+            raise RuntimeError("save_recording() without start_recording()")
+        vis = self.scene.visualizer
+        vis.StopRecording()
+        vis.PublishRecording()
+        html = self.scene.meshcat.StaticHtml()
+        self._recording = False
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        with os.fdopen(fd, "w") as f:
+            f.write(html)
+        os.replace(tmp, path)
 
     def render(self):
         if self.render_mode == "rgb_array":

@@ -130,6 +130,7 @@ class Scene:
 
             params = MeshcatVisualizerParams(role=Role.kIllustration, publish_period=physics.control_dt)
             self.visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
+            meshcat.SetCameraPose(np.array(CAMERA_EYE), np.array(CAMERA_TARGET))
         self.diagram = builder.Build()
         self.simulator = Simulator(self.diagram)
         self.context = self.simulator.get_mutable_context()

@@ -1,0 +1,67 @@
+"""Headless Chromium screenshots of HTML files, robust to a machine with no network."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+from pathlib import Path
+
+
+def chromium() -> str | None:
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def screenshot(html: Path, out: Path, budget_ms: int = 5000, timeout_s: float = 120.0) -> Path:
+    """Screenshot ``html`` (800x600) into ``out``.
+
+    Every host name resolves to "not found" at once (``--host-resolver-rules``): Chromium's virtual time
+    stands still while a fetch is pending, so one hanging DNS lookup (a CDN link inside a page) would
+    otherwise stall the screenshot forever. The browser runs in its own process group, killed whole on
+    time-out.
+    """
+    exe = chromium()
+    if exe is None:
+        raise FileNotFoundError("chromium not found: apt-get install chromium")
+    cmd = [
+        exe,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--enable-unsafe-swiftshader",
+        "--use-angle=swiftshader",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--disable-dev-shm-usage",
+        "--host-resolver-rules=MAP * ~NOTFOUND",
+        f"--user-data-dir={out.parent / 'chromium-profile'}",
+        "--window-size=800,600",
+        f"--virtual-time-budget={budget_ms}",
+        f"--timeout={int(timeout_s * 1000 / 2)}",
+        f"--screenshot={out}",
+        html.resolve().as_uri(),
+    ]
+    log = open(out.parent / "chromium.log", "wb")
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True)
+    try:
+        proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        raise
+    finally:
+        log.close()
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # leftover helper processes
+        except ProcessLookupError:
+            pass
+    if not out.exists():
+        raise RuntimeError(f"chromium wrote no screenshot (exit {proc.returncode}); see {out.parent / 'chromium.log'}")
+    return out

@@ -1,0 +1,240 @@
+"""``ebeac-plot`` and ``ebeac-report``: figures and tables across seeds from run directories.
+
+Both take run directories, sweep directories or any folder holding them (searched recursively for
+``config.json`` + ``metrics.csv``). Runs are grouped by algorithm label (``SAC``, ``DIAYN``,
+``EBE-AC(ε)``, ``EBE-AC(ε)+DIAYN``) and heuristic set; each group aggregates its seeds by the
+interquartile mean with 95% percentile-bootstrap bands (:mod:`ebeac.stats`).
+
+* ``ebeac-plot RUNS... --out DIR`` writes ``fig2.png`` (Figure 2 style: evaluation return and success
+  rate of the headline policy against training episodes), ``fig3.png`` (Figure 3 style: w_s, w_z and
+  w_z − w_s against episodes) and ``curves.csv``.
+* ``ebeac-report RUNS... --out DIR`` writes ``table.md`` and ``table.csv``: per group, the final success
+  (IQM, 95% CI), the final return, and the episodes to reach Range 2 (evaluation return > 0: the cube is
+  grasped) and Range 3 (return > 100: the cube reaches the target), the paper's reward ranges.
+
+Curves are linearly interpolated onto a common episode grid that every run of the group covers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from ebeac.stats import bootstrap_ci, iqm
+
+RANGE2_RETURN = 0.0
+RANGE3_RETURN = 100.0
+HEADLINE_RETURN = "eval_headline_return"
+HEADLINE_SUCCESS = "eval_headline_success"
+
+
+def find_runs(paths) -> list[Path]:
+    found: set[Path] = set()
+    for p in map(Path, paths):
+        if not p.exists():
+            raise FileNotFoundError(f"{p}: no such file or directory")
+        candidates = [p] if (p / "metrics.csv").is_file() else [m.parent for m in p.rglob("metrics.csv")]
+        found.update(c for c in candidates if (c / "config.json").is_file())
+    return sorted(found)
+
+
+def load_run(run_dir: Path) -> dict:
+    config = json.loads((run_dir / "config.json").read_text())
+    with open(run_dir / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    columns: dict[str, np.ndarray] = {}
+    for key in rows[0] if rows else []:
+        values = []
+        for r in rows:
+            try:
+                values.append(float(r[key]))
+            except (TypeError, ValueError):
+                values.append(math.nan)
+        columns[key] = np.asarray(values)
+    return {"dir": run_dir, "config": config, "metrics": columns}
+
+
+def algo_label(config: dict) -> str:
+    algo, eps = config["algo"], config.get("epsilon") or 0.0
+    return {"sac": "SAC", "diayn": "DIAYN", "ebeac": f"EBE-AC({eps:g})", "ebeac-diayn": f"EBE-AC({eps:g})+DIAYN"}[algo]
+
+
+def group_runs(runs: list[dict]) -> dict[tuple[str, str], list[dict]]:
+    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for run in runs:
+        cfg = run["config"]
+        hset = cfg.get("heuristics", "") if cfg["algo"] in ("ebeac", "ebeac-diayn") else "-"
+        if run["metrics"].get("episodes") is not None and len(run["metrics"]["episodes"]):
+            groups[(algo_label(cfg), hset)].append(run)
+    return dict(sorted(groups.items()))
+
+
+def curves(runs: list[dict], key: str, n_points: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """``(grid (P,), values (n_runs, P))``: ``key`` against episodes, on a grid every run covers."""
+    usable = [r for r in runs if key in r["metrics"] and np.isfinite(r["metrics"][key]).any()]
+    if not usable:
+        return np.zeros(0), np.zeros((0, 0))
+    top = min(float(np.nanmax(r["metrics"]["episodes"])) for r in usable)
+    grid = np.linspace(0.0, top, n_points)
+    values = []
+    for r in usable:
+        x, y = r["metrics"]["episodes"], r["metrics"][key]
+        ok = np.isfinite(y)
+        values.append(np.interp(grid, x[ok], y[ok]))
+    return grid, np.stack(values)
+
+
+def episodes_to_reach(run: dict, threshold: float) -> float:
+    """Training episodes at the first evaluation whose headline return exceeds ``threshold`` (nan: never)."""
+    m = run["metrics"]
+    ret = m.get(HEADLINE_RETURN)
+    if ret is None:
+        return math.nan
+    hits = np.flatnonzero(ret > threshold)
+    return float(m["episodes"][hits[0]]) if hits.size else math.nan
+
+
+def _fmt_ci(values: np.ndarray, digits: int = 2) -> str:
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return "n/a"
+    lo, hi = bootstrap_ci(values)
+    return f"{iqm(values):.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def table_rows(groups) -> list[dict]:
+    rows = []
+    for (label, hset), runs in groups.items():
+        final_success = np.array([r["metrics"].get(HEADLINE_SUCCESS, [math.nan])[-1] for r in runs], float)
+        final_return = np.array([r["metrics"].get(HEADLINE_RETURN, [math.nan])[-1] for r in runs], float)
+        row = {
+            "algorithm": label,
+            "heuristics": hset,
+            "seeds": len(runs),
+            "env_steps": int(min(r["metrics"]["env_steps"][-1] for r in runs)),
+            "final_success_iqm_ci95": _fmt_ci(final_success),
+            "final_return_iqm_ci95": _fmt_ci(final_return, 1),
+        }
+        for name, threshold in (("range2", RANGE2_RETURN), ("range3", RANGE3_RETURN)):
+            eps = np.array([episodes_to_reach(r, threshold) for r in runs])
+            reached = int(np.isfinite(eps).sum())
+            row[f"episodes_to_{name}_iqm_ci95"] = _fmt_ci(eps, 0) if reached else "not reached"
+            row[f"{name}_reached"] = f"{reached}/{len(runs)}"
+        rows.append(row)
+    return rows
+
+
+def write_table(rows: list[dict], out: Path) -> str:
+    out.mkdir(parents=True, exist_ok=True)
+    keys = list(rows[0]) if rows else []
+    with open(out / "table.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    lines += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
+    md = "\n".join(lines) + "\n"
+    (out / "table.md").write_text(md)
+    return md
+
+
+def _band(ax, grid, values, label):
+    centre = iqm(values, axis=0)
+    line = ax.plot(grid, centre, label=f"{label} (n={len(values)})")[0]
+    if len(values) > 1:
+        lo, hi = bootstrap_ci(values)
+        ax.fill_between(grid, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
+
+
+def plot(groups, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    rows_csv = []
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    for (label, hset), runs in groups.items():
+        name = label if hset in ("-", "distance,alignment,grasp") else f"{label} [{hset}]"
+        for ax, key in zip(axes, (HEADLINE_RETURN, HEADLINE_SUCCESS), strict=True):
+            grid, values = curves(runs, key)
+            if values.size:
+                _band(ax, grid, values, name)
+                centre = iqm(values, axis=0)
+                rows_csv += [(label, hset, key, g, c) for g, c in zip(grid, centre, strict=True)]
+    axes[0].axhline(RANGE2_RETURN, color="grey", lw=0.8, ls="--")
+    axes[0].axhline(RANGE3_RETURN, color="grey", lw=0.8, ls="--")
+    axes[0].set(xlabel="training episodes", ylabel="evaluation return (IQM, 95% CI)", title="Episode reward")
+    axes[1].set(xlabel="training episodes", ylabel="evaluation success rate", title="Success rate", ylim=(-0.05, 1.05))
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig2 = out / "fig2.png"
+    fig.savefig(fig2, dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    for (label, hset), runs in groups.items():
+        if not label.startswith("EBE-AC"):
+            continue
+        name = label if hset == "distance,alignment,grasp" else f"{label} [{hset}]"
+        for r in runs:
+            r["metrics"]["w_z_minus_w_s"] = r["metrics"].get("w_z", np.nan) - r["metrics"].get("w_s", np.nan)
+        for ax, key in zip(axes, ("w_s", "w_z", "w_z_minus_w_s"), strict=True):
+            grid, values = curves(runs, key)
+            if values.size:
+                _band(ax, grid, values, name)
+                rows_csv += [(label, hset, key, g, c) for g, c in zip(grid, iqm(values, axis=0), strict=True)]
+    for ax, title in zip(axes, ("w_s", "w_z", "w_z − w_s"), strict=True):
+        ax.set(xlabel="training episodes", title=title)
+    axes[2].axhline(0.0, color="grey", lw=0.8, ls="--")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig3 = out / "fig3.png"
+    fig.savefig(fig3, dpi=110)
+    plt.close(fig)
+    with open(out / "curves.csv", "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["algorithm", "heuristics", "metric", "episodes", "iqm"])
+        writer.writerows(rows_csv)
+    return [fig2, fig3, out / "curves.csv"]
+
+
+def _load(paths) -> dict:
+    runs = [load_run(d) for d in find_runs(paths)]
+    if not runs:
+        raise FileNotFoundError(f"no run directories (config.json + metrics.csv) under {', '.join(map(str, paths))}")
+    return group_runs(runs)
+
+
+def _main(argv, prog: str, action) -> int:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", help="run directories, sweep directories, or folders holding them")
+    parser.add_argument("--out", default="report", help="output folder (default: report)")
+    args = parser.parse_args(argv)
+    try:
+        groups = _load(args.runs)
+    except (FileNotFoundError, KeyError, ValueError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    action(groups, Path(args.out))
+    return 0
+
+
+def plot_main(argv: list[str] | None = None) -> int:
+    def action(groups, out):
+        for path in plot(groups, out):
+            print(path)
+
+    return _main(argv, "ebeac-plot", action)
+
+
+def report_main(argv: list[str] | None = None) -> int:
+    return _main(argv, "ebeac-report", lambda groups, out: print(write_table(table_rows(groups), out), end=""))

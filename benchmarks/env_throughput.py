@@ -15,7 +15,6 @@ import json
 import time
 
 import gymnasium as gym
-import numpy as np
 
 
 def _make(env_id, **kwargs):

@@ -34,7 +34,13 @@ CUBE_REGION = (np.array([-0.6, -0.8, -0.05]), np.array([1.0, 0.8, 1.0]))
 
 _OBS_LOW = np.full(OBS_DIM, -2.0, np.float32)
 _OBS_HIGH = np.full(OBS_DIM, 2.0, np.float32)
-for _name, _lim in (("joint_pos", 6.5), ("joint_vel", 20.0), ("finger_vel", 2.0), ("cube_vel", 10.0), ("cube_angvel", 60.0)):
+for _name, _lim in (
+    ("joint_pos", 6.5),
+    ("joint_vel", 20.0),
+    ("finger_vel", 2.0),
+    ("cube_vel", 10.0),
+    ("cube_angvel", 60.0),
+):
     _OBS_LOW[OBSERVATION_LAYOUT[_name]], _OBS_HIGH[OBSERVATION_LAYOUT[_name]] = -_lim, _lim
 _OBS_LOW[OBSERVATION_LAYOUT["finger_pos"]] = -0.01
 _OBS_HIGH[OBSERVATION_LAYOUT["finger_pos"]] = 0.06
@@ -101,6 +107,7 @@ class ArmCubeEnv(gym.Env):
         self._obs = np.zeros(OBS_DIM, np.float32)
         self._home_q = self._solve_home()
         self._recording = False
+        self._stepped = False
 
     # ----------------------------------------------------------------- kinematics helpers
     def _solve_home(self) -> np.ndarray:
@@ -152,6 +159,7 @@ class ArmCubeEnv(gym.Env):
         self._desired[8:] = 0.0
         s.desired_state_port.FixValue(ctx, self._desired)
         s.simulator.Initialize()
+        self._stepped = False
 
     def _observe(self) -> np.ndarray:
         s = self.scene
@@ -176,8 +184,12 @@ class ArmCubeEnv(gym.Env):
     def finger_cube_forces(self) -> np.ndarray:
         """Magnitude (N) of the contact force between each finger pad and the cube, from Drake's contact results."""
         s = self.scene
-        results = s.plant.get_contact_results_output_port().Eval(s.plant_context)
         forces = np.zeros(2)
+        if not self._stepped:
+            # Contact results are sampled from the last physics step (Drake's sampled output ports); none has
+            # run since reset, and reset places the fingers open, away from the cube.
+            return forces
+        results = s.plant.get_contact_results_output_port().Eval(s.plant_context)
         for i in range(results.num_hydroelastic_contacts()):
             info = results.hydroelastic_contact_info(i)
             surface = info.contact_surface()
@@ -210,7 +222,9 @@ class ArmCubeEnv(gym.Env):
             self._q_cmd = q
         else:
             s = self.scene
-            self._q_cmd = np.clip(self._q_cmd + action[:6] * MAX_JOINT_STEP_RAD, s.robot_q_lower[:6], s.robot_q_upper[:6])
+            self._q_cmd = np.clip(
+                self._q_cmd + action[:6] * MAX_JOINT_STEP_RAD, s.robot_q_lower[:6], s.robot_q_upper[:6]
+            )
         self._desired[:6] = self._q_cmd
         goal = robot_model.FINGER_OPEN_M * (1.0 - gripper) / 2.0
         current = self._desired[6]
@@ -228,6 +242,7 @@ class ArmCubeEnv(gym.Env):
         """Run one control period. Returns a failure reason, or None."""
         s = self.scene
         s.desired_state_port.FixValue(s.plant_context, self._desired)
+        self._stepped = True
         try:
             s.simulator.AdvanceTo(s.context.get_time() + self.physics.control_dt)
         except RuntimeError as exc:  # Drake solver failures surface as RuntimeError
@@ -262,6 +277,7 @@ class ArmCubeEnv(gym.Env):
         vis.PublishRecording()
         html = self.scene.meshcat.StaticHtml()
         self._recording = False
+        self._stepped = False
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")

@@ -147,7 +147,9 @@ class Scene:
         from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
         width, height = image_size
-        core = RenderCameraCore("vtk", CameraInfo(width, height, np.pi / 4), ClippingRange(0.01, 10.0), RigidTransform())
+        core = RenderCameraCore(
+            "vtk", CameraInfo(width, height, np.pi / 4), ClippingRange(0.01, 10.0), RigidTransform()
+        )
         sensor = builder.AddSystem(
             RgbdSensor(
                 scene_graph.world_frame_id(),

@@ -84,8 +84,12 @@ def run_episodes(env: gym.Env, policy, episodes: int, seed: int = 0) -> list[dic
 def main(argv: list[str] | None = None) -> int:
     import drake_env  # noqa: F401  (registers the envs)
 
-    parser = argparse.ArgumentParser(prog="ebeac-expert", description="Run the scripted expert and print its success rate.")
-    parser.add_argument("--env", default="drake_env/PickAndLift-v0", choices=["drake_env/PickAndLift-v0", "drake_env/Reach-v0"])
+    parser = argparse.ArgumentParser(
+        prog="ebeac-expert", description="Run the scripted expert and print its success rate."
+    )
+    parser.add_argument(
+        "--env", default="drake_env/PickAndLift-v0", choices=["drake_env/PickAndLift-v0", "drake_env/Reach-v0"]
+    )
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)

@@ -70,9 +70,7 @@ def _sub(parent: ET.Element, tag: str, **attrib: str) -> ET.Element:
     return ET.SubElement(parent, tag, {k.replace("__", ":"): v for k, v in attrib.items()})
 
 
-def _box_link(
-    robot: ET.Element, name: str, mass: float, size: tuple, xyz: tuple, rgba: str, mu: float | None
-) -> None:
+def _box_link(robot: ET.Element, name: str, mass: float, size: tuple, xyz: tuple, rgba: str, mu: float | None) -> None:
     link = _sub(robot, "link", name=name)
     inertial = _sub(link, "inertial")
     _sub(inertial, "origin", xyz=" ".join(map(str, xyz)), rpy="0 0 0")

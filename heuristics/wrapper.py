@@ -1,0 +1,53 @@
+"""``HeuristicObservation``: a Gymnasium wrapper turning the flat state s into ``{"state": s, "heuristic": z}``."""
+
+from __future__ import annotations
+
+import logging
+
+import gymnasium as gym
+import numpy as np
+
+from models.observation import OBS_DIM, OBSERVATION_LAYOUT
+
+from .kinematics import Kinematics
+from .registry import HeuristicSet
+
+log = logging.getLogger(__name__)
+
+
+class HeuristicObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
+    """Append the heuristic features z = f(s) (paper Sec. 4.1.2) of a :class:`HeuristicSet` to each observation.
+
+    ## Observation Space
+    ``Dict(state=<the env's Box>, heuristic=Box(set.low, set.high, (set.dim,), float32))``. z is recomputed
+    from the state alone at every ``reset``/``step`` and clipped to its (finite) bounds.
+
+    Works inside ``SyncVectorEnv`` and ``AsyncVectorEnv`` (each copy builds its own Pinocchio data and IK
+    cache in its process). ``heuristics`` is a spec string (``"distance,alignment,grasp"``) or a set.
+    """
+
+    def __init__(self, env: gym.Env, heuristics: str | HeuristicSet = "distance,alignment,grasp"):
+        spec = heuristics.spec if isinstance(heuristics, HeuristicSet) else heuristics
+        gym.utils.RecordConstructorArgs.__init__(self, heuristics=spec)  # lets gym.make re-create the wrapped env
+        gym.ObservationWrapper.__init__(self, env)
+        space = env.observation_space
+        if not isinstance(space, gym.spaces.Box) or space.shape != (OBS_DIM,):
+            raise ValueError(f"HeuristicObservation needs a Box({OBS_DIM},) observation space, got {space}")
+        layout = getattr(env.unwrapped, "observation_layout", None)
+        if layout is not None and dict(layout) != OBSERVATION_LAYOUT:
+            raise ValueError("the env's observation_layout differs from models.observation.OBSERVATION_LAYOUT")
+        if isinstance(heuristics, HeuristicSet):
+            self.heuristic_set = HeuristicSet(heuristics.heuristics, Kinematics(heuristics.kin.model))
+        else:
+            self.heuristic_set = HeuristicSet.parse(heuristics)
+        hs = self.heuristic_set
+        self.observation_space = gym.spaces.Dict(
+            {"state": space, "heuristic": gym.spaces.Box(hs.low, hs.high, (hs.dim,), np.float32)}
+        )
+        log.debug("heuristics %s: dim %d", hs.spec, hs.dim)
+
+    def observation(self, observation: np.ndarray) -> dict[str, np.ndarray]:
+        hs = self.heuristic_set
+        z = hs(observation)
+        np.clip(z, hs.low, hs.high, out=z)
+        return {"state": observation, "heuristic": z}

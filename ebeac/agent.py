@@ -104,7 +104,14 @@ class Agent(nn.Module):
 
     # ----------------------------------------------------------------------------------------------- update
     def update(self, batch: Batch) -> dict[str, Tensor]:
-        """One gradient step (Alg. 1 l.11–19). Returns detached diagnostics; never calls ``.item()``."""
+        """One gradient step (Alg. 1 l.11–19). Returns detached diagnostics; never calls ``.item()``.
+
+        Order: critics (with the current temperatures), actors (critics frozen), temperatures, discriminator,
+        Polyak targets. Both learners use the whole minibatch, whoever collected each row (off-policy).
+        Choice: the entropies h_s, h_z in J_w are those of the actor step's samples (pre-update policies, as SB3).
+        Choice: the DIAYN bonus uses the discriminator before this step's discriminator update; q(c|s) sees the
+        state s only (not z), so skills are told apart by what happens in the world.
+        """
         info: dict[str, Tensor] = {}
         reward = batch.r
         skill = batch.skill if self.n_skills else None

@@ -28,7 +28,7 @@ class EnvSpecError(ValueError):
 
 def _import_namespace(env_id: str) -> None:
     """Import the package that registers a namespaced id (``drake_env/PickAndLift-v0`` → ``import drake_env``)."""
-    if "/" in env_id and ":" not in env_id:
+    if "/" in env_id and ":" not in env_id and env_id not in gym.registry:
         namespace = env_id.split("/", 1)[0]
         try:
             importlib.import_module(namespace)

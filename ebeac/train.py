@@ -98,6 +98,14 @@ class Trainer:
         self.rng = np.random.default_rng(config.seed)
         self.envs = make_vector_env(config.env_id, config.effective_heuristics, config.num_envs)
         self.eval_env = None
+        try:
+            self._build(_state)
+        except BaseException:
+            self.close()
+            raise
+
+    def _build(self, _state: dict | None) -> None:
+        config = self.config
         self.state_dim, self.heuristic_dim = obs_dims(self.envs.single_observation_space)
         if uses_heuristics(config.algo) and self.heuristic_dim == 0:
             raise EnvSpecError(f"{config.env_id} with heuristics {config.heuristics!r} gives no heuristic features z")
@@ -114,9 +122,8 @@ class Trainer:
         self.resumed = _state is not None
         if _state is not None:
             self._load_state(_state)
-        else:
-            self.run_dir.mkdir(parents=True, exist_ok=True)
-            runio.write_json(self.run_dir / "config.json", config.to_dict())
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        runio.write_json(self.run_dir / "config.json", config.to_dict())
 
     # ------------------------------------------------------------------------------------------- resume
     @classmethod
@@ -157,7 +164,7 @@ class Trainer:
             "action_low": self.action_low.tolist(),
             "action_high": self.action_high.tolist(),
             "env_steps": self.counters["env_steps"],
-            "torch": torch.__version__,
+            "torch": str(torch.__version__),
         }
 
     def _save(self) -> None:
@@ -242,8 +249,8 @@ class Trainer:
                 log.info(
                     "env_steps=%d headline success=%.2f return=%.2f",
                     c["env_steps"],
-                    row["eval_headline_success"],
-                    row["eval_headline_return"],
+                    row.get("eval_headline_success", math.nan),
+                    row.get("eval_headline_return", math.nan),
                 )
         finally:
             bar.close()
@@ -251,6 +258,12 @@ class Trainer:
                 writer.close()
             self.close()
         return row
+
+    def __enter__(self) -> Trainer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def close(self) -> None:
         self.envs.close()

@@ -1,0 +1,186 @@
+"""ebeac-train / ebeac-eval end to end: outputs, exact resume, determinism, and every user error -> exit 2."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+import torch
+
+from ebeac import cli, evaluate
+from ebeac.runio import read_metrics
+from ebeac.train import Trainer
+
+WALL_CLOCK = {"wall_s", "env_steps_per_s", "updates_per_s"}
+TINY_FLAGS = [
+    "--env", "ebeac_test/Count-v0", "--heuristics", "norm,first", "--learning-starts", "50", "--eval-every", "100",
+    "--eval-episodes", "1", "--batch-size", "16", "--hidden", "16", "--skills", "2", "--no-progress",
+]  # fmt: skip
+
+
+def _train(tmp_path, *extra: str, name: str = "run") -> tuple[int, str]:
+    run_dir = tmp_path / name
+    return cli.main([*TINY_FLAGS, "--run-dir", str(run_dir), *extra]), str(run_dir)
+
+
+def _rows(run_dir: str) -> list[dict[str, str]]:
+    return [{k: v for k, v in r.items() if k not in WALL_CLOCK} for r in read_metrics(f"{run_dir}/metrics.csv")]
+
+
+@pytest.mark.parametrize("algo", ["sac", "ebeac", "diayn", "ebeac-diayn"])
+def test_train_writes_run_directory(fake_heuristics, tmp_path, algo):
+    rc, run_dir = _train(tmp_path, "--algo", algo, "--total-steps", "200")
+    assert rc == 0
+    config = json.loads(open(f"{run_dir}/config.json").read())
+    assert config["algo"] == algo and config["total_steps"] == 200 and config["hidden"] == 16
+    assert config["epsilon"] == {"ebeac": 0.1, "ebeac-diayn": 0.2}.get(algo, 0.0)
+    rows = read_metrics(f"{run_dir}/metrics.csv")
+    assert [int(r["env_steps"]) for r in rows] == [100, 200]
+    header = rows[0].keys()
+    for col in ("episodes", "wall_s", "train_return", "w_s", "w_z", "entropy_pi_s", "q_loss_pi_s", "pi_loss_pi_s",
+                "pi_z_fraction", "env_steps_per_s", "updates_per_s", "eval_pi_s_success", "eval_pi_s_return",
+                "eval_headline_success"):  # fmt: skip
+        assert col in header, col
+    if algo.startswith("ebeac"):
+        assert {"eval_pi_z_success", "eval_pi_z_return", "entropy_pi_z", "q_loss_pi_z"} <= set(header)
+        assert float(rows[-1]["w_z"]) > 0
+    if "diayn" in algo:
+        assert {"eval_pi_s_c0_return", "eval_pi_s_c1_return", "disc_loss"} <= set(header)
+    assert float(rows[-1]["w_s"]) != pytest.approx(1.0)  # temperatures moved
+    assert all(r.startswith("events.out.tfevents") for r in _tb_files(run_dir))
+    assert _tb_files(run_dir)
+    state = torch.load(f"{run_dir}/checkpoints/state.pt", weights_only=True)
+    assert state["meta"]["env_steps"] == 200 and len(state["buffer"]["rows"]["r"]) == 200
+
+
+def _tb_files(run_dir: str) -> list[str]:
+    import os
+
+    return [f for f in os.listdir(run_dir) if f.startswith("events")]
+
+
+def test_resume_reproduces_uninterrupted_run(fake_heuristics, tmp_path):
+    flags = ["--algo", "ebeac-diayn", "--eval-every", "60"]
+    rc, full = _train(tmp_path, *flags, "--total-steps", "240", name="full")
+    assert rc == 0
+    rc, part = _train(tmp_path, *flags, "--total-steps", "120", name="part")
+    assert rc == 0
+    assert cli.main(["--resume", part, "--total-steps", "240", "--no-progress"]) == 0
+    assert len(_rows(full)) == 4
+    assert _rows(part) == _rows(full)
+    assert json.loads(open(f"{part}/config.json").read())["total_steps"] == 240
+
+
+def test_same_seed_gives_identical_first_200_updates(fake_heuristics, tiny):
+    def losses_of(config):
+        seen: list[torch.Tensor] = []
+        Trainer(config, on_update=lambda i, info: seen.append(torch.stack([info[k] for k in sorted(info)]))).train()
+        return torch.stack(seen)
+
+    a = losses_of(tiny(algo="ebeac", total_steps=250, eval_episodes=0))
+    b = losses_of(tiny(algo="ebeac", total_steps=250, eval_episodes=0))
+    c = losses_of(tiny(algo="ebeac", total_steps=250, eval_episodes=0, seed=2))
+    assert a.shape[0] == 201
+    assert torch.equal(a[:200], b[:200])
+    assert not torch.equal(a[:200], c[:200])
+
+
+def test_preset_smoke_and_epsilon_default(fake_heuristics, tmp_path, monkeypatch):
+    from ebeac.config import PRESETS
+
+    captured = {}
+    monkeypatch.setattr(Trainer, "train", lambda self: captured.setdefault("cfg", self.config) and {})
+    assert cli.main(["--preset", "smoke", "--env", "ebeac_test/Count-v0", "--heuristics", "norm",
+                     "--algo", "ebeac-diayn", "--run-dir", str(tmp_path / "p")]) == 0  # fmt: skip
+    cfg = captured["cfg"]
+    assert cfg.total_steps == PRESETS["smoke"]["total_steps"] and cfg.eval_episodes == 1
+    assert cfg.epsilon == 0.2 and cfg.env_id == "ebeac_test/Count-v0"
+
+
+def _error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    return err
+
+
+@pytest.mark.parametrize(
+    "flags,needle",
+    [
+        (["--algo", "ppo"], "invalid choice"),
+        (["--env", "NoSuchEnv-v9"], "unknown environment"),
+        (["--env", "nosuchpkg/Env-v0"], "nosuchpkg"),
+        (["--heuristics", "norm,bogus"], "valid: norm, first, sign, gap"),
+        (["--heuristics", "norm,norm"], "repeated"),
+        (["--epsilon", "1.5"], "epsilon must be in [0, 1]"),
+        (["--epsilon", "-0.1"], "epsilon must be in [0, 1]"),
+        (["--algo", "ebeac", "--heuristics", ""], "non-empty --heuristics"),
+        (["--total-steps", "abc"], "invalid int value"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(fake_heuristics, tmp_path, capsys, flags, needle):
+    with pytest.raises(SystemExit) as exc:  # argparse errors exit directly
+        raise SystemExit(_train(tmp_path, "--algo", "ebeac", *flags)[0])
+    assert exc.value.code == 2
+    assert needle in _error_line(capsys)
+
+
+def test_bad_checkpoints_exit_2(fake_heuristics, tmp_path, capsys):
+    rc, run_dir = _train(tmp_path, "--algo", "ebeac", "--total-steps", "100")
+    assert rc == 0
+    capsys.readouterr()
+    assert cli.main(["--resume", run_dir, "--env", "ebeac_test/NanReward-v0"]) == 2
+    assert "env_id" in _error_line(capsys)
+    assert cli.main(["--resume", run_dir, "--heuristics", "norm,sign"]) == 2
+    assert "heuristics" in _error_line(capsys)
+    assert cli.main(["--resume", run_dir, "--batch-size", "8"]) == 2
+    assert "cannot change batch_size" in _error_line(capsys)
+    assert cli.main(["--resume", str(tmp_path / "missing")]) == 2
+    _error_line(capsys)
+    rc, _ = _train(tmp_path, "--algo", "ebeac", "--total-steps", "100")  # same run dir again without --resume
+    assert rc == 2 and "--resume" in _error_line(capsys)
+    with open(f"{run_dir}/checkpoints/state.pt", "r+b") as f:
+        f.seek(100)
+        f.write(b"\x00garbage" * 64)
+    assert cli.main(["--resume", run_dir, "--total-steps", "200"]) == 2
+    assert "corrupt" in _error_line(capsys)
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    assert evaluate.main([str(tmp_path / "junk.pt")]) == 2
+    assert "corrupt" in _error_line(capsys)
+
+
+def test_non_finite_loss_stops_and_keeps_last_good_checkpoint(fake_heuristics, tmp_path, capsys):
+    # The env's reward turns NaN after 120 training steps; the checkpoint at step 100 must survive.
+    rc, run_dir = _train(tmp_path, "--algo", "sac", "--env", "ebeac_test/NanReward-v0", "--total-steps", "300")
+    assert rc == 1
+    assert "non-finite loss" in _error_line(capsys)
+    state = torch.load(f"{run_dir}/checkpoints/state.pt", weights_only=True)
+    assert state["meta"]["env_steps"] == 100
+    assert not bool(state["agent"]["modules"]["nonfinite"])
+    assert [int(r["env_steps"]) for r in read_metrics(f"{run_dir}/metrics.csv")] == [100]
+
+
+def test_ebeac_eval_prints_table(fake_heuristics, tmp_path, capsys):
+    rc, run_dir = _train(tmp_path, "--algo", "ebeac", "--total-steps", "100")
+    assert rc == 0
+    capsys.readouterr()
+    assert evaluate.main([run_dir, "--episodes", "3"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].split()[:4] == ["policy", "episodes", "success", "return"]
+    rows = {line.split()[0]: line.split() for line in out[1:]}
+    assert set(rows) == {"pi_s", "pi_z"} and rows["pi_s"][1] == "3"
+    assert 0.0 <= float(rows["pi_z"][2]) <= 1.0
+    assert evaluate.main([run_dir, "--episodes", "2", "--policy", "pi_z"]) == 0
+    assert [line.split()[0] for line in capsys.readouterr().out.splitlines()[1:]] == ["pi_z"]
+    assert evaluate.main([run_dir, "--policy", "pi_q"]) == 2
+    assert "pi_q" in _error_line(capsys)
+
+
+def test_metrics_csv_is_rectangular(fake_heuristics, tmp_path):
+    rc, run_dir = _train(tmp_path, "--algo", "ebeac", "--total-steps", "150", "--learning-starts", "120")
+    assert rc == 0
+    with open(f"{run_dir}/metrics.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    assert len({len(r) for r in rows}) == 1 and len(rows) == 3  # header + steps 100, 150
+    first = dict(zip(rows[0], rows[1], strict=True))
+    assert first["q_loss_pi_s"] == "nan" and first["updates"] == "0"  # no update before learning_starts

@@ -45,7 +45,7 @@ def measure(physics: PhysicsConfig, episodes: int) -> dict:
     rate = steps / (time.perf_counter() - t0)
     env.close()
     return {
-        "time_step": physics.time_step,
+        "time_step": round(physics.time_step, 5),
         "approximation": physics.discrete_contact_approximation,
         "rest_drift_m": round(drift, 5),
         "expert_success": successes / episodes,
@@ -58,13 +58,25 @@ def measure(physics: PhysicsConfig, episodes: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument(
+        "--time-steps",
+        type=float,
+        nargs="+",
+        default=[0.002, 0.005, 0.01, 0.0125, 0.05 / 3, 0.025],
+        help="physics time steps to try, s (each should divide the 50 ms control period)",
+    )
     args = parser.parse_args()
     rows = []
-    for dt in (0.002, 0.005, 0.01, 0.025):
+    for dt in args.time_steps:
         for approx in ("lagged", "similar"):
             row = measure(PhysicsConfig(time_step=dt, discrete_contact_approximation=approx), args.episodes)
             print(row, flush=True)
             rows.append(row)
+    # Output ports computed on demand instead of sampled each physics step (no change to the dynamics).
+    row = measure(PhysicsConfig(use_sampled_output_ports=False), args.episodes)
+    row["use_sampled_output_ports"] = False
+    print(row, flush=True)
+    rows.append(row)
     print(json.dumps({"rows": rows}))
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 
 import gymnasium as gym
 import numpy as np
@@ -105,6 +106,7 @@ class ArmCubeEnv(gym.Env):
         self._p_cmd = np.zeros(3)
         self._desired = np.zeros(16)
         self._obs = np.zeros(OBS_DIM, np.float32)
+        self._init_hot_path()
         self._home_q = self._solve_home()
         self._recording = False
         self._stepped = False
@@ -116,23 +118,51 @@ class ArmCubeEnv(gym.Env):
             q = self._ik_step(q, np.array([0.25, 0.11, 0.22]), max_step=0.3)
         return q
 
+    def _init_hot_path(self) -> None:
+        """Preallocate what ``step`` reuses (IK scratch, state slices, Drake handles): no per-step set-up."""
+        s = self.scene
+        plant = s.plant
+        self._q8 = np.zeros(8)  # IK scratch: the six arm joints, fingers at 0
+        self._ik_err = np.zeros(6)  # [rotation error (axis * angle), position error]
+        self._ik_damping = 1e-4 * np.eye(6)
+        self._dq = np.zeros(6)
+        self._q_arm_lower = s.robot_q_lower[:6].copy()
+        self._q_arm_upper = s.robot_q_upper[:6].copy()
+        self._R_des = RotationMatrix(R_WTCP_DOWN)
+        self._p_TcpOrigin = np.zeros(3)
+        self._world_frame = plant.world_frame()
+        self._tcp_step = np.zeros(3)
+        self._action = np.zeros(self.action_space.shape)
+        self._action_shape = self.action_space.shape
+        # The robot's q and v as slices of the plant's [q; v] (its joints come first and are contiguous).
+        nq = plant.num_positions()
+        iq = plant.GetPositionsFromArray(s.robot, np.arange(nq, dtype=float)).astype(int)
+        iv = plant.GetVelocitiesFromArray(s.robot, np.arange(plant.num_velocities(), dtype=float)).astype(int)
+        assert np.array_equal(iq, np.arange(iq[0], iq[0] + 8)) and np.array_equal(iv, np.arange(iv[0], iv[0] + 8))
+        self._x_robot_q = slice(int(iq[0]), int(iq[0]) + 8)
+        self._x_robot_v = slice(nq + int(iv[0]), nq + int(iv[0]) + 8)
+        self._contact_port = plant.get_contact_results_output_port()
+        self._cube_index = s.cube_body.index()
+        self._finger_indices = [b.index() for b in s.finger_bodies]
+
     def _ik_step(self, q: np.ndarray, p_des: np.ndarray, max_step: float = 0.25) -> np.ndarray:
-        """One damped least-squares step of the 6-joint arm toward (p_des, R_WTCP_DOWN)."""
+        """One damped least-squares step of the 6-joint arm toward (p_des, R_WTCP_DOWN); returns a new (6,)."""
         s = self.scene
         plant, ctx = s.plant, s.ik_context
-        plant.SetPositions(ctx, s.robot, np.r_[q, 0.0, 0.0])
+        q8, err, dq = self._q8, self._ik_err, self._dq
+        q8[:6] = q
+        plant.SetPositions(ctx, s.robot, q8)
         X = s.tcp_frame.CalcPoseInWorld(ctx)
-        err_p = p_des - X.translation()
-        R_err = RotationMatrix(R_WTCP_DOWN) @ X.rotation().inverse()
-        aa = R_err.ToAngleAxis()
-        err_w = aa.axis() * aa.angle()
+        aa = (self._R_des @ X.rotation().inverse()).ToAngleAxis()
+        np.multiply(aa.axis(), aa.angle(), out=err[:3])
+        np.subtract(p_des, X.translation(), out=err[3:])
         J = plant.CalcJacobianSpatialVelocity(
-            ctx, JacobianWrtVariable.kV, s.tcp_frame, np.zeros(3), plant.world_frame(), plant.world_frame()
+            ctx, JacobianWrtVariable.kV, s.tcp_frame, self._p_TcpOrigin, self._world_frame, self._world_frame
         )[:, :6]
-        err = np.r_[err_w, err_p]
-        dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), err)
-        dq = np.clip(dq, -max_step, max_step)
-        return np.clip(q + dq, s.robot_q_lower[:6], s.robot_q_upper[:6])
+        np.matmul(J.T, np.linalg.solve(J @ J.T + self._ik_damping, err), out=dq)
+        np.minimum(np.maximum(dq, -max_step, out=dq), max_step, out=dq)  # = np.clip, without its overhead
+        q_next = q + dq
+        return np.minimum(np.maximum(q_next, self._q_arm_lower, out=q_next), self._q_arm_upper, out=q_next)
 
     def tcp_pose(self, q: np.ndarray) -> RigidTransform:
         """Drake's pose of the ``tcp`` frame for arm joints ``q`` (6,) (fingers at 0)."""
@@ -165,8 +195,8 @@ class ArmCubeEnv(gym.Env):
         s = self.scene
         plant, ctx = s.plant, s.plant_context
         L, o = OBSERVATION_LAYOUT, self._obs
-        q = plant.GetPositions(ctx, s.robot)
-        v = plant.GetVelocities(ctx, s.robot)
+        x = plant.GetPositionsAndVelocities(ctx)
+        q, v = x[self._x_robot_q], x[self._x_robot_v]
         o[L["joint_pos"]], o[L["finger_pos"]] = q[:6], q[6:]
         o[L["joint_vel"]], o[L["finger_vel"]] = v[:6], v[6:]
         X_WT = s.tcp_frame.CalcPoseInWorld(ctx)
@@ -178,7 +208,7 @@ class ArmCubeEnv(gym.Env):
         V = plant.EvalBodySpatialVelocityInWorld(ctx, s.cube_body)
         o[L["cube_vel"]], o[L["cube_angvel"]] = V.translational(), V.rotational()
         o[L["target_pos"]] = plant.EvalBodyPoseInWorld(ctx, s.target_body).translation()
-        np.clip(o, _OBS_LOW, _OBS_HIGH, out=o)
+        np.minimum(np.maximum(o, _OBS_LOW, out=o), _OBS_HIGH, out=o)  # = np.clip, without its overhead
         return o.copy()
 
     def finger_cube_forces(self) -> np.ndarray:
@@ -189,54 +219,59 @@ class ArmCubeEnv(gym.Env):
             # Contact results are sampled from the last physics step (Drake's sampled output ports); none has
             # run since reset, and reset places the fingers open, away from the cube.
             return forces
-        results = s.plant.get_contact_results_output_port().Eval(s.plant_context)
+        results = self._contact_port.Eval(s.plant_context)
         for i in range(results.num_hydroelastic_contacts()):
             info = results.hydroelastic_contact_info(i)
             surface = info.contact_surface()
-            ids = {surface.id_M(), surface.id_N()}
-            if ids & s.cube_geometries:
+            id_m, id_n = surface.id_M(), surface.id_N()
+            if id_m in s.cube_geometries or id_n in s.cube_geometries:
                 for k in range(2):
-                    if ids & s.finger_geometries[k]:
-                        forces[k] += np.linalg.norm(info.F_Ac_W().translational())
+                    if id_m in s.finger_geometries[k] or id_n in s.finger_geometries[k]:
+                        f = info.F_Ac_W().translational()
+                        forces[k] += math.sqrt(f @ f)  # = np.linalg.norm(f)
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
-            bodies = {info.bodyA_index(), info.bodyB_index()}
-            if s.cube_body.index() in bodies:
+            bodies = (info.bodyA_index(), info.bodyB_index())
+            if self._cube_index in bodies:
                 for k in range(2):
-                    if s.finger_bodies[k].index() in bodies:
-                        forces[k] += np.linalg.norm(info.contact_force())
+                    if self._finger_indices[k] in bodies:
+                        f = info.contact_force()
+                        forces[k] += math.sqrt(f @ f)
         return forces
 
     def is_grasped(self) -> bool:
         """Both finger pads press on the cube with at least :data:`GRASP_FORCE_N` each."""
-        return bool(np.all(self.finger_cube_forces() >= GRASP_FORCE_N))
+        forces = self.finger_cube_forces()
+        return bool(forces[0] >= GRASP_FORCE_N and forces[1] >= GRASP_FORCE_N)
 
     # ----------------------------------------------------------------- gym API
     def _apply_action(self, action: np.ndarray) -> None:
         gripper = float(action[-1])
         if self.action_mode == "ee_delta":
-            self._p_cmd = np.clip(self._p_cmd + action[:3] * MAX_TCP_STEP_M, WORKSPACE_LOW, WORKSPACE_HIGH)
+            p, step = self._p_cmd, self._tcp_step
+            np.multiply(action[:3], MAX_TCP_STEP_M, out=step)
+            p += step
+            np.minimum(np.maximum(p, WORKSPACE_LOW, out=p), WORKSPACE_HIGH, out=p)
             q = self._q_cmd
             for _ in range(2):
-                q = self._ik_step(q, self._p_cmd)
+                q = self._ik_step(q, p)
             self._q_cmd = q
         else:
-            s = self.scene
-            self._q_cmd = np.clip(
-                self._q_cmd + action[:6] * MAX_JOINT_STEP_RAD, s.robot_q_lower[:6], s.robot_q_upper[:6]
-            )
+            q = self._q_cmd + action[:6] * MAX_JOINT_STEP_RAD
+            self._q_cmd = np.minimum(np.maximum(q, self._q_arm_lower, out=q), self._q_arm_upper, out=q)
         self._desired[:6] = self._q_cmd
         goal = robot_model.FINGER_OPEN_M * (1.0 - gripper) / 2.0
-        current = self._desired[6]
-        self._desired[6:8] = current + np.clip(goal - current, -MAX_FINGER_STEP_M, MAX_FINGER_STEP_M)
+        current = float(self._desired[6])
+        self._desired[6:8] = current + min(max(goal - current, -MAX_FINGER_STEP_M), MAX_FINGER_STEP_M)
 
     def _check_action(self, action) -> np.ndarray:
-        action = np.asarray(action, dtype=np.float64).reshape(-1)
-        if action.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
-        if not np.all(np.isfinite(action)):
-            raise ValueError(f"action must be finite, got {action.tolist()}")
-        return np.clip(action, -1.0, 1.0)
+        """The action as float64 clipped to [-1, 1], in a buffer reused across steps (valid until the next call)."""
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != self._action_shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        return np.minimum(np.maximum(a, -1.0, out=self._action), 1.0, out=self._action)
 
     def _advance(self) -> str | None:
         """Run one control period. Returns a failure reason, or None."""
@@ -247,11 +282,10 @@ class ArmCubeEnv(gym.Env):
             s.simulator.AdvanceTo(s.context.get_time() + self.physics.control_dt)
         except RuntimeError as exc:  # Drake solver failures surface as RuntimeError
             return f"solver: {exc}"
-        x = s.plant.GetPositions(s.plant_context)
-        if not np.all(np.isfinite(x)) or not np.all(np.isfinite(s.plant.GetVelocities(s.plant_context))):
+        if not np.isfinite(s.plant.GetPositionsAndVelocities(s.plant_context)).all():
             return "non-finite state"
         p = s.plant.EvalBodyPoseInWorld(s.plant_context, s.cube_body).translation()
-        if np.any(p < CUBE_REGION[0]) or np.any(p > CUBE_REGION[1]):
+        if (p < CUBE_REGION[0]).any() or (p > CUBE_REGION[1]).any():
             return "cube left the workspace"
         return None
 
@@ -283,6 +317,7 @@ class ArmCubeEnv(gym.Env):
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
         with os.fdopen(fd, "w") as f:
             f.write(html)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
 
     def render(self):

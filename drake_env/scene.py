@@ -29,13 +29,36 @@ log = logging.getLogger(__name__)
 class PhysicsConfig:
     """Simulation settings.
 
-    Choice (measured with ``python benchmarks/physics_choice.py``; see the README for the table):
-    a discrete plant at ``time_step`` 10 ms with SAP's ``lagged`` contact approximation and
-    hydroelastic contact (compliant cube, rigid pads and table). SAP treats the PD actuators
-    implicitly, which keeps 10 ms stable; the cube rests on the table and a scripted grasp holds it
-    while lifting at this setting, with a time step 2x larger than at 5 ms. Control runs at 20 Hz
-    (``control_dt`` = 50 ms, 5 physics steps per env step). The arm has gravity compensation (its
-    model instance is excluded from gravity), as a position-controlled industrial arm behaves.
+    Choice (measured with ``python benchmarks/physics_choice.py --episodes 10`` and, for the expert test's
+    criterion, ``run_episodes(env, Expert(env), 20, seed=100)``): a discrete plant at ``time_step`` 10 ms
+    with SAP's ``lagged`` contact approximation and hydroelastic contact (compliant cube, rigid pads and
+    table). SAP treats the PD actuators implicitly, which keeps 10 ms stable. Control runs at 20 Hz
+    (``control_dt`` = 50 ms, 5 physics steps per env step). The arm has gravity compensation (its model
+    instance is excluded from gravity), as a position-controlled industrial arm behaves.
+
+    Figures: the cube never drifts at rest (0.0 mm after 2 s) at any setting below. Columns: expert
+    success on seeds 100..119; fraction of grasped steps with the cube lifted (``physics_choice.py``, seeds
+    1000..1009); env steps/s without the heuristic wrapper, random actions / expert, all rows measured in
+    one run on a 2-core machine shared with other jobs (noisy: compare within the column only):
+
+    ======  ========  ===========  ======  ==================
+    dt      approx.   seed 100     lifted  steps/s rand/exp
+    ======  ========  ===========  ======  ==================
+    10 ms   lagged    20/20        0.90    587 / 414 (chosen)
+    10 ms   similar   20/20        0.88    591 / 426
+    12.5    lagged    18/20        0.90    659 / 500
+    16.7    lagged    19/20        0.85    704 / 516
+    16.7    similar   20/20        0.78    (29/30 on seeds 1000..1029)
+    25 ms   lagged    16/20        0.68    913 / 705 (1 sim failure)
+    25 ms   similar   20/20        0.74    (27/30 on seeds 1000..1029)
+    50 ms   lagged     5/20        --      1204 / 1080
+    ======  ========  ===========  ======  ==================
+
+    Larger steps lose grasps (the expert reaches stage 2 and drops the cube), and success is not monotonic
+    in dt (12.5 ms is worse than 16.7 ms), so nothing above 10 ms is robust enough to trade for speed.
+    Not kept: point contact (``contact_model="point"``, no point stiffness in the models) lets the cube
+    sink 5 cm through the table; ``sap_near_rigid_threshold=0`` and ``use_sampled_output_ports=False``
+    change nothing measurable (success or speed); locking the target's floating joint is no faster.
     """
 
     time_step: float = 0.01
@@ -44,6 +67,10 @@ class PhysicsConfig:
     """MultibodyPlant contact model."""
     discrete_contact_approximation: str = "lagged"
     """SAP approximation: 'lagged' or 'similar' (both SAP)."""
+    use_sampled_output_ports: bool = True
+    """MultibodyPlant output ports sampled at the end of each physics step (True) or computed on demand."""
+    sap_near_rigid_threshold: float = 1.0
+    """SAP's near-rigid regime threshold (beta); 0 disables the softening of very stiff contact."""
     control_dt: float = 0.05
     """Seconds per env step (the control period)."""
     arm_kp: tuple = (4000.0, 4000.0, 3000.0, 800.0, 800.0, 800.0)
@@ -80,6 +107,8 @@ class Scene:
             time_step=physics.time_step,
             contact_model=physics.contact_model,
             discrete_contact_approximation=physics.discrete_contact_approximation,
+            use_sampled_output_ports=physics.use_sampled_output_ports,
+            sap_near_rigid_threshold=physics.sap_near_rigid_threshold,
         )
         plant, scene_graph = AddMultibodyPlant(config, builder)
         if rgb:

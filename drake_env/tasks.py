@@ -21,6 +21,12 @@ LIFT_M = 0.01
 """Stage 2 (move) starts once the grasped cube is this far above its resting height."""
 
 
+def _dist(obs: np.ndarray, a: slice, b: slice) -> float:
+    """``float(np.linalg.norm(obs[a] - obs[b]))`` (computed in float32 like it), without its per-call overhead."""
+    d = obs[a] - obs[b]
+    return float(np.sqrt(d @ d))
+
+
 class PickAndLiftEnv(ArmCubeEnv):
     """Pick up the cube and bring it to the target point above the table.
 
@@ -59,9 +65,10 @@ class PickAndLiftEnv(ArmCubeEnv):
         obs = self._observe()
         return obs, self._info(obs, False, 0.0, 0.0, 0.0, False)
 
-    def _info(self, obs, grasped, r_reach, r_grasp, r_success, success, failure=None):
-        d_tc = float(np.linalg.norm(obs[L["tcp_pos"]] - obs[L["cube_pos"]]))
-        d_ct = float(np.linalg.norm(obs[L["cube_pos"]] - obs[L["target_pos"]]))
+    def _info(self, obs, grasped, r_reach, r_grasp, r_success, success, failure=None, d_tc=None, d_ct=None):
+        if d_tc is None:
+            d_tc = _dist(obs, L["tcp_pos"], L["cube_pos"])
+            d_ct = _dist(obs, L["cube_pos"], L["target_pos"])
         lifted = obs[L["cube_pos"]][2] > self._cube_rest_z + LIFT_M
         stage = 0 if not grasped else (2 if lifted else 1)
         info = {
@@ -87,14 +94,15 @@ class PickAndLiftEnv(ArmCubeEnv):
             return self._obs.copy(), 0.0, False, True, self._info(self._obs, False, 0.0, 0.0, 0.0, False, failure)
         obs = self._observe()
         grasped = self.is_grasped()
-        d_tc = float(np.linalg.norm(obs[L["tcp_pos"]] - obs[L["cube_pos"]]))
-        d_ct = float(np.linalg.norm(obs[L["cube_pos"]] - obs[L["target_pos"]]))
+        d_tc = _dist(obs, L["tcp_pos"], L["cube_pos"])
+        d_ct = _dist(obs, L["cube_pos"], L["target_pos"])
         r_reach = 0.0 if grasped else -0.1 - d_tc
         r_grasp = 0.5 + 0.5 * (1.0 - math.tanh(5.0 * d_ct)) if grasped else 0.0
         success = grasped and d_ct < self.success_m
         r_success = self.success_bonus if success else 0.0
         reward = r_reach + r_grasp + r_success
-        return obs, reward, success, False, self._info(obs, grasped, r_reach, r_grasp, r_success, success)
+        info = self._info(obs, grasped, r_reach, r_grasp, r_success, success, d_tc=d_tc, d_ct=d_ct)
+        return obs, reward, success, False, info
 
 
 class ReachEnv(ArmCubeEnv):
@@ -123,8 +131,8 @@ class ReachEnv(ArmCubeEnv):
         obs = self._observe()
         return obs, self._info(obs, False)
 
-    def _info(self, obs, success, failure=None):
-        d = float(np.linalg.norm(obs[L["tcp_pos"]] - obs[L["target_pos"]]))
+    def _info(self, obs, success, failure=None, d=None):
+        d = _dist(obs, L["tcp_pos"], L["target_pos"]) if d is None else d
         info = {"is_success": bool(success), "tcp_to_target_m": d, "sim_failure": failure is not None}
         if failure is not None:
             info["sim_failure_reason"] = failure
@@ -137,6 +145,6 @@ class ReachEnv(ArmCubeEnv):
         if failure is not None:
             return self._obs.copy(), 0.0, False, True, self._info(self._obs, False, failure)
         obs = self._observe()
-        d = float(np.linalg.norm(obs[L["tcp_pos"]] - obs[L["target_pos"]]))
+        d = _dist(obs, L["tcp_pos"], L["target_pos"])
         success = d < self.success_m
-        return obs, -d + (10.0 if success else 0.0), success, False, self._info(obs, success)
+        return obs, -d + (10.0 if success else 0.0), success, False, self._info(obs, success, d=d)

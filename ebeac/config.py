@@ -120,6 +120,13 @@ class TrainConfig:
     """Output directory; None: ``runs/<algo>-<env>-s<seed>-<time>``."""
     tensorboard: bool = True
     """Write TensorBoard event files into the run directory."""
+    replays: bool = True
+    """At each evaluation, write an HTML Meshcat replay of the headline policy's first episode into
+    ``replays/`` (drake_env envs only; ignored elsewhere). Each file is self-contained (about 6 MB)."""
+    replay_keep: int = 3
+    """Keep this many latest replays (older ones are deleted; 0 keeps all)."""
+    eval_video: bool = False
+    """At each evaluation, also write an mp4 of the headline policy's first episode into ``videos/``."""
     progress: bool = True
     """Show a tqdm progress bar."""
 
@@ -166,5 +173,7 @@ class TrainConfig:
             raise ValueError(f"need 0 < tau <= 1 and 0 <= gamma <= 1, got tau={self.tau}, gamma={self.gamma}")
         if uses_skills(self.algo) and self.skills < 1:
             raise ValueError(f"skills must be >= 1 for {self.algo}, got {self.skills}")
+        if self.replay_keep < 0:
+            raise ValueError(f"replay_keep must be >= 0, got {self.replay_keep}")
         if self.init_temperature <= 0:
             raise ValueError(f"init_temperature must be > 0, got {self.init_temperature}")

@@ -40,6 +40,8 @@ class EvalResult:
     """``info["is_success"]`` at each episode's end (nan if the env does not report it)."""
     lengths: list[int] = field(default_factory=list)
     """Steps per episode."""
+    stages: list[float] = field(default_factory=list)
+    """Highest ``info["stage"]`` reached in each episode (0 reach, 1 grasp, 2 move; nan if not reported)."""
 
     @property
     def mean_return(self) -> float:
@@ -49,23 +51,30 @@ class EvalResult:
     def success_rate(self) -> float:
         return float(np.mean(self.successes)) if self.successes else math.nan
 
+    @property
+    def mean_stage(self) -> float:
+        return float(np.mean(self.stages)) if self.stages else math.nan
+
 
 def run_episode(
     env: gym.Env, act: ActFn, seed: int | None, on_step: StepHook | None = None
-) -> tuple[float, float, int]:
-    """One episode; returns (return, success, length). ``on_step(env, obs, reward, info)`` is called each step."""
+) -> tuple[float, float, int, float]:
+    """One episode; returns (return, success, length, highest stage). ``on_step(env, obs, reward, info)`` is
+    called each step."""
     from ebeac.envs import episode_success
 
     obs, info = env.reset(seed=seed)
-    total, length = 0.0, 0
+    total, length, stage = 0.0, 0, math.nan
     while True:
         obs, reward, terminated, truncated, info = env.step(act(obs))
         total += float(reward)
         length += 1
+        if "stage" in info:
+            stage = max(float(info["stage"]), stage) if not math.isnan(stage) else float(info["stage"])
         if on_step is not None:
             on_step(env, obs, float(reward), info)
         if terminated or truncated:
-            return total, episode_success(info), length
+            return total, episode_success(info), length, stage
 
 
 def run_episodes(
@@ -73,10 +82,11 @@ def run_episodes(
 ) -> EvalResult:
     result = EvalResult()
     for k in range(episodes):
-        ret, success, length = run_episode(env, act, base_seed + k, on_step)
+        ret, success, length, stage = run_episode(env, act, base_seed + k, on_step)
         result.returns.append(ret)
         result.successes.append(success)
         result.lengths.append(length)
+        result.stages.append(stage)
     return result
 
 
@@ -120,10 +130,15 @@ def summarise(results: dict[str, EvalResult], policies: Sequence[str], skills: i
 
 
 def format_table(results: dict[str, EvalResult]) -> str:
-    lines = [f"{'policy':<14} {'episodes':>8} {'success':>8} {'return':>12} {'return sd':>10}"]
+    """One row per policy; ``stage`` is the mean over episodes of the highest stage reached (0 reach, 1 grasp,
+    2 move; nan for envs without stages)."""
+    lines = [f"{'policy':<14} {'episodes':>8} {'success':>8} {'return':>12} {'return sd':>10} {'stage':>6}"]
     for name, res in results.items():
         sd = float(np.std(res.returns)) if res.returns else math.nan
-        lines.append(f"{name:<14} {len(res.returns):>8d} {res.success_rate:>8.2f} {res.mean_return:>12.2f} {sd:>10.2f}")
+        lines.append(
+            f"{name:<14} {len(res.returns):>8d} {res.success_rate:>8.2f} {res.mean_return:>12.2f} {sd:>10.2f}"
+            f" {res.mean_stage:>6.2f}"
+        )
     return "\n".join(lines)
 
 
@@ -139,6 +154,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=None, help="first episode seed (default: run seed + 10**6)")
     parser.add_argument("--policy", default=None, help="evaluate only this policy (pi_s or pi_z)")
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--video", metavar="PATH.mp4", help="write each policy's first episode as an mp4")
+    parser.add_argument("--replay", metavar="PATH.html", help="write the first episode as a self-contained HTML replay")
+    parser.add_argument("--meshcat", action="store_true", help="watch live in Meshcat (real time; prints the URL)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
@@ -148,15 +166,44 @@ def main(argv: Sequence[str] | None = None) -> int:
         cfg = policy.config
         if args.policy is not None and args.policy not in policy.policies:
             raise UserInputError(f"unknown --policy {args.policy!r}; valid: {', '.join(policy.policies)}")
-        env = make_env(cfg.env_id, cfg.effective_heuristics)
+        for flag, suffix in (("video", ".mp4"), ("replay", ".html")):
+            value = getattr(args, flag)
+            if value is not None and not value.endswith(suffix):
+                raise UserInputError(f"--{flag} must name a {suffix} file, got {value!r}")
+        visual = args.video is not None or args.replay is not None or args.meshcat
+        if visual and not cfg.env_id.startswith("drake_env/"):
+            raise UserInputError(f"--video/--replay/--meshcat need a drake_env environment, not {cfg.env_id}")
+        kwargs = {"record": True} if args.replay else {}
+        render_mode = "human" if args.meshcat else ("rgb_array" if args.video else None)
+        env = make_env(cfg.env_id, cfg.effective_heuristics, render_mode=render_mode, **kwargs)
     except (UserInputError, EnvSpecError) as exc:
         print(f"ebeac-eval: error: {exc}", file=sys.stderr)
         return 2
     base_seed = cfg.seed + cfg.eval_seed_offset if args.seed is None else args.seed
+    if args.meshcat:
+        env.unwrapped.scene.simulator.set_target_realtime_rate(1.0)
+        print(f"Meshcat: {env.unwrapped.scene.meshcat.web_url()}")
+    if args.video or args.replay:
+        _record(policy, env, base_seed, args)
     results = evaluate_policy(policy, env, args.episodes, base_seed, only=args.policy)
     env.close()
     print(format_table(results))
     return 0
+
+
+def _record(policy, env, base_seed: int, args) -> None:
+    """The first episode of each evaluated policy into ``--video`` (one mp4); that of the first into ``--replay``."""
+    from ebeac.recording import VideoWriter, record_episode
+
+    names = [(n, p, c) for n, p, c in evaluation_names(policy.policies, policy.skills) if args.policy in (None, p)]
+    video = VideoWriter() if args.video else None
+    for i, (name, pol, skill) in enumerate(names):
+        replay = args.replay if i == 0 else None
+        record_episode(env, lambda o, p=pol, c=skill: policy.act(o, True, p, c), base_seed, video, replay)
+        if replay:
+            print(f"replay ({name}): {replay}")
+    if video is not None:
+        print(f"video ({', '.join(n for n, _, _ in names)}): {video.save(args.video)}")
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ import torch
 from ebeac import runio
 from ebeac.agent import Agent
 from ebeac.buffer import ReplayBuffer
-from ebeac.config import TrainConfig, uses_heuristics, uses_skills
+from ebeac.config import HEADLINE_POLICY, TrainConfig, uses_heuristics, uses_skills
 from ebeac.envs import (
     EnvSpecError,
     check_env_id,
@@ -98,6 +98,7 @@ class Trainer:
         self.rng = np.random.default_rng(config.seed)
         self.envs = make_vector_env(config.env_id, config.effective_heuristics, config.num_envs)
         self.eval_env = None
+        self.record_env = None
         try:
             self._build(_state)
         except BaseException:
@@ -270,6 +271,9 @@ class Trainer:
         if self.eval_env is not None:
             self.eval_env.close()
             self.eval_env = None
+        if self.record_env is not None:
+            self.record_env.close()
+            self.record_env = None
 
     def _segment_seed(self) -> int:
         return int(np.random.SeedSequence([self.config.seed, self.counters["segment"]]).generate_state(1)[0])
@@ -351,6 +355,33 @@ class Trainer:
             "successes": successes,
         }
 
+    def _record_first_episode(self) -> None:
+        """Replay (and video) of the headline policy's first evaluation episode (same seed, so the same episode)."""
+        cfg = self.config
+        replay, video = cfg.replays, cfg.eval_video
+        if not (replay or video) or not cfg.env_id.startswith("drake_env/"):
+            return
+        from ebeac.recording import VideoWriter, record_episode
+
+        if self.record_env is None:
+            render_mode = "rgb_array" if video else None
+            self.record_env = make_env(cfg.env_id, cfg.effective_heuristics, render_mode=render_mode, record=replay)
+        c, head = self.counters, HEADLINE_POLICY[cfg.algo]
+        steps = c["env_steps"]
+        replay_path = _record_path(self.run_dir / "replays", steps, ".html", cfg.replay_keep) if replay else None
+        writer = VideoWriter() if video else None
+        self.agent.eval()
+        record_episode(
+            self.record_env,
+            lambda o: self.policy.act(o, True, head, 0),
+            cfg.seed + cfg.eval_seed_offset,
+            writer,
+            replay_path,
+        )
+        self.agent.train()
+        if writer is not None:
+            writer.save(_record_path(self.run_dir / "videos", steps, ".mp4", 0))
+
     def _check_finite(self) -> None:
         if bool(self.agent.nonfinite):
             c = self.counters
@@ -379,12 +410,22 @@ class Trainer:
             results = evaluate_policy(self.policy, self.eval_env, cfg.eval_episodes, cfg.seed + cfg.eval_seed_offset)
             self.agent.train()
             row.update(summarise(results, self.agent.policies, self.agent.n_skills, cfg.algo))
+            self._record_first_episode()
         w = self.agent.log_w.detach().exp().cpu().tolist()
         row["w_s"], row["w_z"] = w[0], (w[1] if len(w) > 1 else math.nan)
         for key in self.agent.info_keys():
             if key not in ("w_s", "w_z"):
                 row[key] = seg["means"].get(key, math.nan)
         return row
+
+
+def _record_path(folder: Path, env_steps: int, suffix: str, keep: int) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    if keep > 0:
+        old = sorted(folder.glob(f"step_*{suffix}"))
+        for stale in old[: max(0, len(old) - keep + 1)]:
+            stale.unlink()
+    return folder / f"step_{env_steps:09d}{suffix}"
 
 
 def _nanmean(values) -> float:

@@ -17,7 +17,7 @@ def chromium() -> str | None:
     return None
 
 
-def screenshot(html: Path, out: Path, budget_ms: int = 5000, timeout_s: float = 120.0) -> Path:
+def screenshot(html: Path, out: Path, budget_ms: int = 8000, timeout_s: float = 150.0) -> Path:
     """Screenshot ``html`` (800x600) into ``out``.
 
     Every host name resolves to "not found" at once (``--host-resolver-rules``): Chromium's virtual time

@@ -160,3 +160,16 @@ def test_rgb_array_render_shows_the_scene():
 def test_bad_constructor_arguments():
     with pytest.raises(ValueError, match="action_mode"):
         gym.make("drake_env/PickAndLift-v0", action_mode="torque")
+
+
+def test_step_reuses_no_caller_visible_buffer(pick):
+    """The hot path reuses preallocated buffers: returned observations must still be fresh arrays, and the
+    caller's action is clipped into a copy, never in place."""
+    pick.reset(seed=1)
+    action = np.array([2.0, -3.0, 0.5, 1.0])  # float64 and out of bounds: np.asarray would alias it
+    before = action.copy()
+    obs1, *_ = pick.step(action)
+    obs2, *_ = pick.step(action)
+    np.testing.assert_array_equal(action, before)
+    assert not np.shares_memory(obs1, obs2) and not np.array_equal(obs1, obs2)
+    assert not np.shares_memory(obs2, pick.unwrapped._obs)

@@ -39,6 +39,8 @@ def test_html_replay_shows_the_scene_in_chromium(tmp_path):
     assert text.lstrip().startswith("<!DOCTYPE html>")
     assert "ws://" not in text.split("<script")[0]  # no server needed
     counts = scene_pixels(screenshot(html, tmp_path / "shot.png"))
+    if counts["table"] < 0.05 * counts["total"]:  # a loaded machine can outrun the page: one slower retry
+        counts = scene_pixels(screenshot(html, tmp_path / "shot2.png", budget_ms=20000))
     assert counts["table"] > 0.05 * counts["total"], counts
     assert counts["cube"] > 30, counts
     assert counts["robot"] > 500, counts

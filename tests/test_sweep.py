@@ -1,0 +1,172 @@
+"""ebeac-sweep on Ray (a tiny Reach sweep, interrupted and resumed; a failing trial) and ebeac-plot/-report."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from ebeac.report import episodes_to_reach, plot_main, report_main
+from ebeac.stats import iqm
+from ebeac.sweep import main as sweep_main
+
+TINY = [
+    "total_steps=150",
+    "learning_starts=50",
+    "eval_every=50",
+    "eval_episodes=1",
+    "hidden=16",
+    "batch_size=16",
+    "tensorboard=false",
+    "replays=false",
+]
+
+
+def _args(sweep_dir, env="drake_env/Reach-v0", algos="sac,ebeac", seeds="0,1", cpus="2"):
+    sets = [x for kv in [f"env_id={env}", *TINY] for x in ("--set", kv)]
+    return ["--algos", algos, "--seeds", seeds, "--cpus-per-trial", cpus, "--sweep-dir", str(sweep_dir), *sets]
+
+
+def _statuses(sweep_dir):
+    out = {}
+    for d in sweep_dir.iterdir():
+        if d.is_dir():
+            f = d / "trial.json"
+            out[d.name] = json.loads(f.read_text())["status"] if f.exists() else "unfinished"
+    return out
+
+
+@pytest.mark.slow
+def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
+    sweep_dir = tmp_path / "sweep"
+    args = _args(sweep_dir)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ebeac.sweep", *args],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=open(tmp_path / "first.log", "wb"),
+    )
+    deadline = time.time() + 240
+    try:
+        # trials run one at a time (2 CPUs each): stop once one finished and the next has a checkpoint
+        while time.time() < deadline:
+            time.sleep(0.5)
+            st = _statuses(sweep_dir) if sweep_dir.exists() else {}
+            partial = [n for n, s in st.items() if s == "unfinished" and (sweep_dir / n / "checkpoints").exists()]
+            if "finished" in st.values() and partial:
+                break
+        else:
+            pytest.fail("the first sweep run never got one trial finished and one part-way")
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=120)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    first = _statuses(sweep_dir)
+    finished_first = {n for n, s in first.items() if s == "finished"}
+    assert 1 <= len(finished_first) < 4, first
+    mtimes = {n: (sweep_dir / n / "trial.json").stat().st_mtime_ns for n in finished_first}
+
+    assert sweep_main(args) == 0
+    out = capsys.readouterr().out
+    final = _statuses(sweep_dir)
+    assert sorted(final) == sorted(
+        ["sac-s0", "sac-s1", "ebeac-eps0.1-distance+alignment+grasp-s0", "ebeac-eps0.1-distance+alignment+grasp-s1"]
+    )
+    assert set(final.values()) == {"finished"}
+    for name in finished_first:  # finished trials were skipped, not rerun
+        assert (sweep_dir / name / "trial.json").stat().st_mtime_ns == mtimes[name]
+        assert f"{name}" in out and "skipped" in out
+    for name in final:  # resumed trials have each evaluation row exactly once
+        with open(sweep_dir / name / "metrics.csv") as f:
+            steps = [int(float(r["env_steps"])) for r in csv.DictReader(f)]
+        assert steps == [50, 100, 150], (name, steps)
+
+    report = tmp_path / "report"
+    assert report_main([str(sweep_dir), "--out", str(report)]) == 0
+    table = (report / "table.md").read_text()
+    assert "SAC" in table and "EBE-AC(0.1)" in table and "final_success_iqm_ci95" in table
+    assert plot_main([str(sweep_dir), "--out", str(report)]) == 0
+    for png in ("fig2.png", "fig3.png"):
+        assert (report / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (report / png).stat().st_size > 10_000
+
+
+def test_a_failing_trial_is_reported_and_the_others_go_on(tmp_path, capsys):
+    # EBE-AC needs Drake observations for its heuristics: on Pendulum it fails at start, SAC does not.
+    sweep_dir = tmp_path / "sweep"
+    rc = sweep_main(_args(sweep_dir, env="Pendulum-v1", seeds="0", cpus="1"))
+    out = capsys.readouterr().out
+    assert rc == 1
+    st = _statuses(sweep_dir)
+    assert st["sac-s0"] == "finished" and st["ebeac-eps0.1-distance+alignment+grasp-s0"] == "failed"
+    assert "1 failed: ebeac-eps0.1-distance+alignment+grasp-s0" in out
+    error = json.loads((sweep_dir / "ebeac-eps0.1-distance+alignment+grasp-s0" / "trial.json").read_text())["error"]
+    assert "HeuristicObservation" in error
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--algos", "sac,ppo"], "unknown algo 'ppo'"),
+        (["--algos", "ebeac", "--heuristics", "distance,colour"], "colour"),
+        (["--algos", "sac", "--set", "batch_size=0"], "batch_size"),
+        (["--algos", "sac", "--set", "no_such_field=1"], "no_such_field"),
+    ],
+)
+def test_bad_sweeps_exit_2_with_one_line(tmp_path, capsys, argv, needle):
+    assert sweep_main([*argv, "--sweep-dir", str(tmp_path / "s"), "--dry-run"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+
+
+def test_ablation_grid_and_dry_run(tmp_path, capsys):
+    import heuristics
+
+    argv = ["--algos", "sac,ebeac:0.1,ebeac-diayn:0.2", "--heuristics", "ablation", "--seeds", "0,1,2"]
+    assert sweep_main([*argv, "--sweep-dir", str(tmp_path / "s"), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    families = heuristics.available()
+    n_sets = 2 * len(families) + 1  # each family, leave-one-out, all
+    assert out.count(" new") == 3 * (1 + 2 * n_sets)
+    assert "ebeac-diayn-eps0.2-all-s2" in out and "sac-s2" in out
+
+
+def _fake_run(root, name, algo, returns, successes, episodes):
+    d = root / name
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"algo": algo, "epsilon": 0.1, "heuristics": "distance"}))
+    with open(d / "metrics.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["env_steps", "episodes", "eval_headline_return", "eval_headline_success", "w_s", "w_z"])
+        for i, (r, s, e) in enumerate(zip(returns, successes, episodes, strict=True)):
+            w.writerow([1000 * (i + 1), e, r, s, 0.5, 0.4])
+    return d
+
+
+def test_report_numbers_are_the_iqm_of_the_seeds(tmp_path, capsys):
+    finals = [0.0, 0.2, 0.6, 0.8, 1.0]
+    for k, final in enumerate(finals):
+        _fake_run(tmp_path, f"ebeac-s{k}", "ebeac", [-5.0, 10.0 + k, 150.0], [0.0, 0.1, final], [10, 20 + k, 30])
+    out = tmp_path / "out"
+    assert report_main([str(tmp_path), "--out", str(out)]) == 0
+    with open(out / "table.csv") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["seeds"] == "5" and row["range2_reached"] == "5/5" and row["range3_reached"] == "5/5"
+    assert row["final_success_iqm_ci95"].startswith(f"{iqm(np.array(finals)):.2f} [")
+    assert row["episodes_to_range2_iqm_ci95"].startswith(f"{iqm(np.array([20.0, 21, 22, 23, 24])):.0f} [")
+    run = {"metrics": {"episodes": np.array([10.0, 20, 30]), "eval_headline_return": np.array([-1.0, -0.5, -0.1])}}
+    assert np.isnan(episodes_to_reach(run, 0.0))
+
+
+def test_report_on_nothing_exits_2(tmp_path, capsys):
+    assert report_main([str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    assert "no run directories" in capsys.readouterr().err

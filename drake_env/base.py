@@ -33,6 +33,8 @@ GRASP_FORCE_N = 1.0
 CUBE_REGION = (np.array([-0.6, -0.8, -0.05]), np.array([1.0, 0.8, 1.0]))
 """A cube outside this box (m) is a simulation failure (it left the workspace)."""
 
+_TCP = OBSERVATION_LAYOUT["tcp_pos"]
+_JOINTS = OBSERVATION_LAYOUT["joint_pos"]
 _OBS_LOW = np.full(OBS_DIM, -2.0, np.float32)
 _OBS_HIGH = np.full(OBS_DIM, 2.0, np.float32)
 for _name, _lim in (
@@ -190,6 +192,7 @@ class ArmCubeEnv(gym.Env):
         s.desired_state_port.FixValue(ctx, self._desired)
         s.simulator.Initialize()
         self._stepped = False
+        self._observe()  # the controller reads the measured state from the last observation
 
     def _observe(self) -> np.ndarray:
         s = self.scene
@@ -248,16 +251,18 @@ class ArmCubeEnv(gym.Env):
     def _apply_action(self, action: np.ndarray) -> None:
         gripper = float(action[-1])
         if self.action_mode == "ee_delta":
+            # Markov control: the displacement is relative to the measured TCP, and IK starts from the measured
+            # joints, so no hidden commanded pose can wind up against a workspace bound or a contact.
             p, step = self._p_cmd, self._tcp_step
             np.multiply(action[:3], MAX_TCP_STEP_M, out=step)
-            p += step
+            np.add(self._obs[_TCP], step, out=p)
             np.minimum(np.maximum(p, WORKSPACE_LOW, out=p), WORKSPACE_HIGH, out=p)
-            q = self._q_cmd
+            q = self._obs[_JOINTS].astype(np.float64)
             for _ in range(2):
                 q = self._ik_step(q, p)
             self._q_cmd = q
         else:
-            q = self._q_cmd + action[:6] * MAX_JOINT_STEP_RAD
+            q = self._obs[_JOINTS].astype(np.float64) + action[:6] * MAX_JOINT_STEP_RAD
             self._q_cmd = np.minimum(np.maximum(q, self._q_arm_lower, out=q), self._q_arm_upper, out=q)
         self._desired[:6] = self._q_cmd
         goal = robot_model.FINGER_OPEN_M * (1.0 - gripper) / 2.0

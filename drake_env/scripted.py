@@ -21,10 +21,15 @@ log = logging.getLogger(__name__)
 
 HOVER_M = 0.06
 """Approach height of the TCP above the cube centre before descending."""
+GRASP_DEPTH_M = 0.008
+"""The TCP closes this far below the cube centre (the pads then cover most of the cube's height)."""
+SQUEEZE_STEPS = 2
+"""Steps to keep squeezing after the pads reach the cube, before lifting."""
 
 
 class Expert:
-    """A small state machine ``obs -> action``, stateless across calls (the phase is read from ``obs``).
+    """A small state machine ``obs -> action``; the phase is read from ``obs`` (its one counter, the squeeze
+    steps, resets itself whenever the pads are not on the cube, so it needs no reset between episodes).
 
     Phases: approach above the cube (open) → descend to the cube centre → close → carry to the target
     (Pick-and-Lift), or straight to the target (Reach). ``hold=True`` stops moving once grasped (the
@@ -38,6 +43,7 @@ class Expert:
         self.reach_only = type(base).__name__ == "ReachEnv"
         self.hold = hold
         self.gain = gain
+        self._closed_steps = 0
 
     def _move(self, tcp, goal, gripper):
         delta = np.clip(self.gain * (goal - tcp) / MAX_TCP_STEP_M, -1.0, 1.0)
@@ -48,20 +54,23 @@ class Expert:
         fingers = obs[L["finger_pos"]]
         if self.reach_only:
             return self._move(tcp, target, -1.0)
-        err = cube - tcp
+        grasp_point = cube - np.array([0.0, 0.0, GRASP_DEPTH_M])
+        err = grasp_point - tcp
         xy_err, z_err = np.linalg.norm(err[:2]), abs(err[2])
         half_width = 0.5 * np.sqrt(2) * 0.04 + 0.002
-        closed_on_cube = np.all(fingers < half_width) and np.all(fingers > 0.015) and xy_err < 0.02 and z_err < 0.02
-        if closed_on_cube and np.all(np.abs(obs[L["finger_vel"]]) < 0.02):
+        near = np.linalg.norm((cube - tcp)[:2]) < 0.02 and abs(cube[2] - tcp[2]) < 0.025
+        closed_on_cube = np.all(fingers < half_width) and np.all(fingers > 0.015) and near
+        self._closed_steps = self._closed_steps + 1 if closed_on_cube else 0
+        if self._closed_steps > SQUEEZE_STEPS:  # squeezed long enough for the grip force to build up
             if self.hold:
                 return np.array([0, 0, 0, 1.0], np.float32)
             return self._move(tcp, target, 1.0)
-        if xy_err < 0.008 and z_err < 0.008:
-            return np.array([0, 0, 0, 1.0], np.float32)  # close
+        if closed_on_cube or (xy_err < 0.008 and z_err < 0.008):
+            return np.array([0, 0, 0, 1.0], np.float32)  # close (and keep squeezing)
         if np.all(fingers < robot_model.FINGER_OPEN_M - 0.005):
             return self._move(tcp, tcp + np.array([0, 0, 0.02]), -1.0)  # re-open while backing off
         if xy_err < 0.01:
-            return self._move(tcp, cube, -1.0)  # descend
+            return self._move(tcp, grasp_point, -1.0)  # descend
         return self._move(tcp, np.r_[cube[:2], cube[2] + HOVER_M], -1.0)  # approach from above
 
 

@@ -109,7 +109,8 @@ class ReachEnv(ArmCubeEnv):
     """Bring the TCP to the target point (the same scene; learnable in minutes).
 
     ## Rewards
-    ``r = -d(tcp, target)`` per step, plus ``+10`` on success (TCP within 3 cm of the target).
+    ``r = -10 d(tcp, target)`` per step (d in m; scaled so that a step's reward is of order 1), plus ``+10`` on
+    success (TCP within 4 cm of the target).
 
     ## Starting State
     As Pick-and-Lift; the target is uniform in [0.18, 0.34] × [-0.04, 0.24] × [0.06, 0.26] m.
@@ -118,7 +119,7 @@ class ReachEnv(ArmCubeEnv):
     Success terminates; the time limit (50 steps, set at registration) truncates.
     """
 
-    success_m = 0.03
+    success_m = 0.04
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -147,4 +148,4 @@ class ReachEnv(ArmCubeEnv):
         obs = self._observe()
         d = _dist(obs, L["tcp_pos"], L["target_pos"])
         success = d < self.success_m
-        return obs, -d + (10.0 if success else 0.0), success, False, self._info(obs, success, d=d)
+        return obs, -10.0 * d + (10.0 if success else 0.0), success, False, self._info(obs, success, d=d)

@@ -273,8 +273,9 @@ def main(argv: list[str] | None = None) -> int:
         r = results[name]
         extra = " (skipped: already finished)" if r.get("skipped") else ""
         print(f"{name:60s} {r['status']}{extra} {r.get('error', '')}")
+    finished = sum(r["status"] == "finished" for r in results.values())
     tail = f": {', '.join(failed)}" if failed else ""
-    print(f"{len(results) - len(failed)} of {len(results)} trials finished; {len(failed)} failed{tail}")
+    print(f"{finished} of {len(results)} trials finished; {len(failed)} failed{tail}")
     return 1 if failed else 0
 
 

@@ -138,6 +138,7 @@ def test_ablation_grid_and_dry_run(tmp_path, capsys):
     n_sets = 2 * len(families) + 1  # each family, leave-one-out, all
     assert out.count(" new") == 3 * (1 + 2 * n_sets)
     assert "ebeac-diayn-eps0.2-all-s2" in out and "sac-s2" in out
+    assert f"0 of {3 * (1 + 2 * n_sets)} trials finished" in out
 
 
 def _fake_run(root, name, algo, returns, successes, episodes):

@@ -1,0 +1,106 @@
+"""Wall-clock time and env steps until the evaluation success rate first reaches a threshold.
+
+    python benchmarks/time_to_success.py [--algos sac,ebeac] [--seeds 0,1,2] [--cap-minutes 30]
+        [--threshold 0.8] [--env drake_env/PickAndLift-v0] [--out runs/tts] [-- EXTRA ebeac-train FLAGS]
+
+Each (algo, seed) runs ``ebeac-train`` in a subprocess (one at a time, so timings are not shared between
+runs) and is stopped at the first evaluation whose headline success rate (π_s; see
+``ebeac.config.HEADLINE_POLICY``) reaches the threshold, or at the cap. The first time π_z reaches it is
+reported too for EBE-AC. ``wall_s`` is the run's own training wall clock from ``metrics.csv``
+(collection, updates and evaluation; process start-up excluded). JSON on the last line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+
+def _rows(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _first(rows: list[dict], key: str, threshold: float) -> dict | None:
+    for r in rows:
+        value = float(r.get(key) or "nan")
+        if not math.isnan(value) and value >= threshold:
+            return {"env_steps": int(float(r["env_steps"])), "wall_s": round(float(r["wall_s"]), 1)}
+    return None
+
+
+def run_one(algo, seed, args, extra) -> dict:
+    run_dir = Path(args.out) / f"{algo}-s{seed}"
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    cmd = [sys.executable, "-m", "ebeac.cli", "--algo", algo, "--seed", str(seed), "--env", args.env]
+    cmd += ["--total-steps", str(args.max_steps), "--run-dir", str(run_dir), "--no-progress", *extra]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60 * args.cap_minutes + 120  # start-up allowance; the cap itself is on wall_s
+    hit = None
+    try:
+        while proc.poll() is None and time.time() < deadline:
+            time.sleep(2.0)
+            rows = _rows(run_dir / "metrics.csv")
+            hit = _first(rows, "eval_headline_success", args.threshold)
+            if hit or (rows and float(rows[-1]["wall_s"]) > 60 * args.cap_minutes):
+                break
+    finally:
+        proc.terminate()
+        proc.wait()
+    rows = _rows(run_dir / "metrics.csv")
+    hit = _first(rows, "eval_headline_success", args.threshold)
+    last = rows[-1] if rows else {}
+    out = {
+        "algo": algo,
+        "seed": seed,
+        "reached": hit is not None,
+        "env_steps": hit["env_steps"] if hit else None,
+        "wall_s": hit["wall_s"] if hit else None,
+        "evaluated_env_steps": int(float(last.get("env_steps", 0))),
+        "evaluated_wall_s": round(float(last.get("wall_s", 0.0)), 1),
+        "best_headline_success": max((float(r["eval_headline_success"]) for r in rows), default=math.nan),
+    }
+    if algo in ("ebeac", "ebeac-diayn"):
+        out["pi_z_first"] = _first(rows, "eval_pi_z_success", args.threshold)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--algos", default="sac,ebeac")
+    parser.add_argument("--seeds", default="0,1,2")
+    parser.add_argument("--env", default="drake_env/PickAndLift-v0")
+    parser.add_argument("--threshold", type=float, default=0.8)
+    parser.add_argument("--cap-minutes", type=float, default=30.0)
+    parser.add_argument("--max-steps", type=int, default=1_000_000, help="env-step budget if the cap is not hit")
+    parser.add_argument("--out", default="runs/time_to_success")
+    args, extra = parser.parse_known_args()
+    extra = [x for x in extra if x != "--"]
+    results = []
+    for algo in args.algos.split(","):
+        for seed in (int(s) for s in args.seeds.split(",")):
+            r = run_one(algo, seed, args, extra)
+            print(r, flush=True)
+            results.append(r)
+    summary = {
+        "env": args.env,
+        "threshold": args.threshold,
+        "cap_minutes": args.cap_minutes,
+        "extra_flags": extra,
+        "runs": results,
+    }
+    print(json.dumps(summary))
+
+
+if __name__ == "__main__":
+    main()

@@ -70,6 +70,11 @@ class TrainConfig:
     """Torch device; ``auto`` picks cuda when available."""
     torch_deterministic: bool = True
     """Set ``torch.backends.cudnn.deterministic`` and friends (exact CPU reruns and resumes)."""
+    torch_threads: int = 1
+    """``torch.set_num_threads`` for the learner; 0 leaves torch's default (one per core). Choice: 1. On the 2-core
+    reference machine, idle, 2 threads make an update 1.4x (SAC) to 1.7x (EBE-AC) faster; but the env workers (one
+    process per env) need the cores too, and on busy cores a thread waiting for the other makes updates up to 50x
+    slower (``benchmarks/learner_throughput.py``). Results do not depend on it (float rounding aside)."""
 
     buffer_size: int = 1_000_000
     """Replay capacity in transitions (numpy arrays; pages are only committed as they fill)."""
@@ -97,6 +102,9 @@ class TrainConfig:
     """Number of hidden layers."""
     init_temperature: float = 1.0
     """Initial α (SAC) and initial w_s, w_z (EBE-AC)."""
+    normalize_obs: bool = True
+    """Feed networks (x − mean) / std of s and z (running statistics of collected data, clipped to ±10).
+    Choice: the paper is silent; standard in robot RL (HER, SB3 VecNormalize). See ``Agent.update_obs_stats``."""
     target_entropy: float | None = None
     """SAC target entropy; None means −dim(A) (Haarnoja et al. 2018b)."""
 
@@ -167,6 +175,8 @@ class TrainConfig:
         for name in positive:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.torch_threads < 0:
+            raise ValueError(f"torch_threads must be >= 0 (0: torch's default), got {self.torch_threads}")
         if self.eval_episodes < 0 or self.learning_starts < 0 or self.utd < 0:
             raise ValueError("eval_episodes, learning_starts and utd must be >= 0")
         if not 0.0 < self.tau <= 1.0 or not 0.0 <= self.gamma <= 1.0:

@@ -23,7 +23,8 @@ def soft_q_target(
     """Soft Bellman target of Eq. 20: y = r + γ (1 − terminated) [min Q̄(s', a') − weight · log π(a'|s')].
 
     ``weight`` is w_s for π_s (Eq. 10), (w_z − w_s) for π_z (Eq. 12, may be negative) and α for SAC, a' ~ π(·|s').
-    All inputs ``(B,)`` (``weight`` a scalar tensor). Truncated transitions have ``terminated = 0``: they bootstrap.
+    All inputs ``(B,)`` (``weight`` a scalar tensor); or ``min_q_next_target, next_log_pi: (P, B)`` and
+    ``weight: (P, 1)`` for P policies at once. Truncated transitions have ``terminated = 0``: they bootstrap.
     """
     next_v = min_q_next_target - weight * next_log_pi
     return reward + gamma * (1.0 - terminated) * next_v
@@ -33,10 +34,11 @@ def critic_loss(q: Tensor, target: Tensor) -> tuple[Tensor, Info]:
     """Eq. 20: J_θ = E[½ (Q_θ(s, a) − y)²], summed over the two twin critics.
 
     ``q: (2, B)`` from :class:`ebeac.networks.TwinQ`; ``target: (B,)`` from :func:`soft_q_target` (no grad).
+    Stacked: ``q: (P, 2, B)``, ``target: (P, B)`` give one loss per policy, ``(P,)`` (and ``(P,)`` info).
     """
-    td = q - target.unsqueeze(0)
-    loss = 0.5 * td.pow(2).mean(dim=1).sum()
-    return loss, {"q_loss": loss.detach(), "q_mean": q.detach().mean()}
+    td = q - target.unsqueeze(-2)
+    loss = 0.5 * td.pow(2).mean(dim=-1).sum(dim=-1)
+    return loss, {"q_loss": loss.detach(), "q_mean": q.detach().mean(dim=(-2, -1))}
 
 
 def actor_loss(log_pi: Tensor, min_q: Tensor, weight: Tensor) -> tuple[Tensor, Info]:
@@ -45,9 +47,10 @@ def actor_loss(log_pi: Tensor, min_q: Tensor, weight: Tensor) -> tuple[Tensor, I
     Eq. 10 with weight = w_s (π_s, x = s); Eq. 12 with weight = (w_z − w_s) (π_z, x = (s, z)): a negative weight
     penalises entropy ("bounded exploration"); SAC (Haarnoja 2018b Eq. 7) with weight = α.
     ``log_pi, min_q: (B,)``; ``weight`` a detached scalar. ``entropy`` in info is the estimate −mean log π.
+    Stacked: ``log_pi, min_q: (P, B)`` and ``weight: (P, 1)`` give one loss per policy, ``(P,)``.
     """
-    loss = (weight * log_pi - min_q).mean()
-    return loss, {"pi_loss": loss.detach(), "entropy": -log_pi.detach().mean()}
+    loss = (weight * log_pi - min_q).mean(dim=-1)
+    return loss, {"pi_loss": loss.detach(), "entropy": -log_pi.detach().mean(dim=-1)}
 
 
 def sac_temperature_loss(log_alpha: Tensor, log_pi: Tensor, target_entropy: float) -> tuple[Tensor, Info]:

@@ -1,6 +1,10 @@
-"""Actor, fused twin critic and DIAYN discriminator.
+"""Actor, fused twin critic, their stacked (fused-learner) forms, and the DIAYN discriminator.
 
-Shapes: ``B`` batch, ``A`` action dim, ``D`` input dim.
+Shapes: ``B`` batch, ``A`` action dim, ``D`` input dim, ``n`` stacked members.
+
+The learner (:class:`ebeac.agent.Agent`) evaluates all its actors as one :class:`StackedActor` and all its critics
+(twin Q of every policy) as one :class:`StackedMLP`: one batched matmul per layer instead of one per network.
+:class:`Actor` and :class:`TwinQ` are the one-network forms they are initialised from and tested against.
 """
 
 from __future__ import annotations
@@ -104,6 +108,105 @@ class TwinQ(nn.Module):
         return h.squeeze(-1)
 
 
+class StackedMLP(nn.Module):
+    """``n`` independent MLPs with stacked weights ``(n, d_in, d_out)``: one ``baddbmm`` per layer for all members.
+
+    Every member reads the same ``x: (B, D)`` (or its own ``x: (n, B, D)``); critics also get a per-member second
+    input ``extra: (n, B, E)`` (the action), whose first-layer weights are kept apart so that x's part is shared.
+    ``input_mask: (n, D)`` (0/1) marks the columns of x a member must ignore (π_s and Q_s ignore z): those
+    first-layer weights are zero and :meth:`mask_grad` zeroes their gradients, so the member's output and every
+    gradient it gets are exactly those of a network without these inputs. ``forward -> (n, B, out)``.
+    """
+
+    def __init__(
+        self, n: int, in_dim: int, out_dim: int, hidden: int, depth: int, extra_dim: int = 0, input_mask=None
+    ) -> None:
+        super().__init__()
+        self.n, self.in_dim, self.extra_dim = n, in_dim, extra_dim
+        dims = [hidden] * depth + [out_dim]
+        self.w_in = nn.Parameter(torch.zeros(n, in_dim, dims[0]))
+        self.w_extra = nn.Parameter(torch.zeros(n, extra_dim, dims[0])) if extra_dim else None
+        self.weights = nn.ParameterList([nn.Parameter(torch.zeros(n, a, b)) for a, b in zip(dims[:-1], dims[1:])])
+        self.biases = nn.ParameterList([nn.Parameter(torch.zeros(n, 1, d)) for d in dims])
+        mask = torch.ones(n, in_dim) if input_mask is None else torch.as_tensor(input_mask, dtype=torch.float32)
+        self.register_buffer("input_mask", mask.reshape(n, in_dim, 1).clone(), persistent=False)
+        self.masked = bool((mask == 0).any())
+
+    @torch.no_grad()
+    def set_member(self, k: int, weights: list[Tensor], biases: list[Tensor], rows: Tensor) -> None:
+        """Load member ``k`` from one network's ``(d_in, d_out)`` weights: its first layer's input rows go to
+        ``rows`` of x (then the ``extra_dim`` rows of ``extra``); the masked rows stay zero."""
+        first = weights[0]
+        self.w_in[k].zero_()
+        self.w_in[k, rows] = first[: len(rows)]
+        if self.w_extra is not None:
+            self.w_extra[k] = first[len(rows) :]
+        for w, src in zip(self.weights, weights[1:]):
+            w[k] = src
+        for b, src in zip(self.biases, biases):
+            b[k, 0] = src
+
+    def forward(self, x: Tensor, extra: Tensor | None = None) -> Tensor:
+        if x.dim() == 2:
+            x = x.expand(self.n, -1, -1)
+        h = torch.baddbmm(self.biases[0], x, self.w_in)
+        if extra is not None:
+            h = h.baddbmm_(extra, self.w_extra)
+        for w, b in zip(self.weights, self.biases[1:]):
+            h = torch.baddbmm(b, torch.relu_(h), w)
+        return h
+
+    def mask_grad(self) -> None:
+        """Zero the gradient of the masked first-layer weights (call after ``backward``; they stay zero)."""
+        if self.masked and self.w_in.grad is not None:
+            self.w_in.grad.mul_(self.input_mask)
+
+
+class StackedActor(nn.Module):
+    """``n`` tanh-squashed Gaussian policies over one Box action space as one :class:`StackedMLP` trunk.
+
+    Same maths as :class:`Actor` member by member; every method takes ``x: (B, D)`` (shared) or ``(n, B, D)`` and
+    returns a leading member dim: actions ``(n, B, A)``, log-probs ``(n, B)``.
+    """
+
+    def __init__(self, n: int, in_dim: int, action_low, action_high, hidden: int, depth: int, input_mask=None):
+        super().__init__()
+        low = torch.as_tensor(action_low, dtype=torch.float32)
+        high = torch.as_tensor(action_high, dtype=torch.float32)
+        self.action_dim = int(low.numel())
+        self.trunk = StackedMLP(n, in_dim, 2 * self.action_dim, hidden, depth, input_mask=input_mask)
+        self.register_buffer("action_scale", (high - low) / 2.0)
+        self.register_buffer("action_bias", (high + low) / 2.0)
+
+    @torch.no_grad()
+    def set_member(self, k: int, actor: Actor, rows: Tensor) -> None:
+        """Load member ``k`` from an :class:`Actor` whose input columns are ``rows`` of this trunk's input."""
+        linears = [m for m in actor.trunk if isinstance(m, nn.Linear)]
+        self.trunk.set_member(k, [m.weight.T for m in linears], [m.bias for m in linears], rows)
+
+    def dist_params(self, x: Tensor) -> tuple[Tensor, Tensor]:
+        """Mean and log std of the pre-squash Gaussians, ``(n, B, A)`` each (as :meth:`Actor.dist_params`)."""
+        mean, log_std = self.trunk(x).chunk(2, dim=-1)
+        log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (torch.tanh(log_std) + 1.0)
+        return mean, log_std
+
+    def sample(self, x: Tensor, noise: Tensor) -> tuple[Tensor, Tensor]:
+        """Reparameterised samples from standard normal ``noise: (n, B, A)``: actions and log π, as
+        :meth:`Actor.sample` (the caller draws the noise, so the order of random draws is its choice)."""
+        mean, log_std = self.dist_params(x)
+        u = mean + log_std.exp() * noise
+        action = self.action_bias + self.action_scale * torch.tanh(u)
+        return action, squashed_gaussian_log_prob(mean, log_std, u, self.action_scale.log())
+
+    def deterministic(self, x: Tensor) -> Tensor:
+        """Evaluation actions bias + scale·tanh(mean), ``(n, B, A)``."""
+        mean, _ = self.dist_params(x)
+        return self.action_bias + self.action_scale * torch.tanh(mean)
+
+    def mask_grad(self) -> None:
+        self.trunk.mask_grad()
+
+
 class Discriminator(nn.Module):
     """DIAYN skill discriminator q(c|s): logits ``(B, K)``."""
 
@@ -116,8 +219,8 @@ class Discriminator(nn.Module):
 
 
 @torch.no_grad()
-def polyak_update(target: nn.Module, source: nn.Module, tau: float) -> None:
-    """θ̄ ← τ θ + (1 − τ) θ̄ for every parameter (Alg. 1 l.19), as one foreach kernel."""
-    t_params = list(target.parameters())
-    s_params = list(source.parameters())
+def polyak_update(target: nn.Module | list[Tensor], source: nn.Module | list[Tensor], tau: float) -> None:
+    """θ̄ ← τ θ + (1 − τ) θ̄ for every parameter (Alg. 1 l.19), as one foreach kernel (modules or parameter lists)."""
+    t_params = list(target.parameters()) if isinstance(target, nn.Module) else target
+    s_params = list(source.parameters()) if isinstance(source, nn.Module) else source
     torch._foreach_lerp_(t_params, s_params, tau)

@@ -21,7 +21,7 @@ from typing import Any
 
 import torch
 
-CHECKPOINT_FORMAT = 1
+CHECKPOINT_FORMAT = 2
 STATE_FILE = "state.pt"
 AGENT_FILE = "agent.pt"
 

@@ -85,6 +85,8 @@ class Trainer:
         self.device = resolve_device(config.device)
         torch.backends.cudnn.deterministic = config.torch_deterministic
         torch.backends.cudnn.benchmark = not config.torch_deterministic
+        if config.torch_threads:
+            torch.set_num_threads(config.torch_threads)
         check_env_id(config.env_id)
         self.heuristic_names = parse_heuristics(config.effective_heuristics)
         self.run_dir = Path(config.run_dir) if config.run_dir else default_run_dir(config)
@@ -301,6 +303,7 @@ class Trainer:
             next_obs, reward, terminated, truncated, infos = self.envs.step(action)
             done = np.logical_or(terminated, truncated)
             next_s, next_z = final_next_obs(next_obs, infos, done)
+            agent.update_obs_stats(s, z)
             self.buffer.add(
                 m=m, s=s, z=z, a=action, r=reward, next_s=next_s, next_z=next_z, terminated=terminated, skill=skill
             )

@@ -211,3 +211,99 @@ def test_ebeac_entropy_weights_follow_eq_10_and_12():
     w = agent.entropy_weights()
     assert w["pi_s"].item() == pytest.approx(0.3)
     assert w["pi_z"].item() == pytest.approx(0.1 - 0.3)  # may be negative: bounded exploration
+
+
+def test_losses_match_the_recording():
+    """Issue 5: the fast learner reproduces the eager learner's recorded updates (tests/loss_regression.py): 200 in
+    float64, the first 50 in float32 (later float32 updates amplify rounding differences past any tight tolerance).
+
+    Tolerance rtol 1e-4, atol 1e-5: fused kernels and batched matmuls reorder floating-point sums; a change of the
+    maths or of the order of random draws gives deviations of order one within a few updates.
+    """
+    from tests import loss_regression
+
+    try:
+        from heuristics import HeuristicSet
+
+        assert HeuristicSet.parse("distance,alignment,grasp").dim == loss_regression.SIZES["heuristic_dim"]
+    except ImportError:  # the learner tests do not need the heuristics package; the sizes are still Pick-and-Lift's
+        pass
+    result = loss_regression.compare()
+    assert all(r["excess"] <= 0 for r in result.values()), result
+
+
+def test_stacked_members_equal_the_one_network_modules():
+    """Agent's stacked actor/critic members compute what the Actor/TwinQ they were initialised from compute."""
+    from ebeac.networks import StackedActor, StackedMLP
+
+    torch.manual_seed(0)
+    ds, dz, a_dim = 3, 2, 2
+    rows = {"pi_s": torch.tensor([0, 1, 2]), "pi_z": torch.arange(5)}
+    actors = [Actor(len(rows[p]), [-1.0] * a_dim, [2.0] * a_dim, 8, 2) for p in rows]
+    twins = [TwinQ(len(rows[p]), a_dim, 8, 2) for p in rows]
+    mask = torch.tensor([[1.0, 1, 1, 0, 0], [1, 1, 1, 1, 1]])
+    stacked_actor = StackedActor(2, ds + dz, [-1.0] * a_dim, [2.0] * a_dim, 8, 2, input_mask=mask)
+    stacked_q = StackedMLP(4, ds + dz, 1, 8, 2, extra_dim=a_dim, input_mask=mask.repeat_interleave(2, 0))
+    for i, p in enumerate(rows):
+        stacked_actor.set_member(i, actors[i], rows[p])
+        for t in range(2):
+            stacked_q.set_member(
+                2 * i + t, [w[t] for w in twins[i].weights], [b[t, 0] for b in twins[i].biases], rows[p]
+            )
+    x, action, noise = torch.randn(6, ds + dz), torch.rand(6, a_dim), torch.randn(2, 6, a_dim)
+    got_a, got_log_pi = stacked_actor.sample(x, noise)
+    q = stacked_q(x, action.expand(4, -1, -1)).squeeze(-1)
+    for i, p in enumerate(rows):
+        xi = x[:, rows[p]]
+        mean, log_std = actors[i].dist_params(xi)
+        u = mean + log_std.exp() * noise[i]
+        assert_allclose(got_a[i].detach(), (actors[i].action_bias + actors[i].action_scale * torch.tanh(u)).detach(),
+                        rtol=1e-5, atol=1e-6)  # fmt: skip
+        assert_allclose(got_log_pi[i].detach(), actors[i].log_prob(xi, got_a[i]).detach(), rtol=1e-3, atol=1e-3)
+        assert_allclose(q[2 * i : 2 * i + 2].detach(), twins[i](xi, action).detach(), rtol=1e-5, atol=1e-6)
+
+
+def test_pi_s_and_q_s_never_see_z():
+    """π_s and Q_s read the joint input (s, z) with z masked: after updates their z weights are still exactly zero,
+    and changing z changes neither π_s's actions nor Q_s."""
+    torch.manual_seed(0)
+    agent = Agent(TrainConfig(algo="ebeac", hidden=8, heuristics="x"), 3, 2, [-1.0, -1.0], [1.0, 1.0])
+    for _ in range(5):
+        agent.update(_batch(dz=2))
+    assert torch.count_nonzero(agent.actors.trunk.w_in[0, 3:5]) == 0
+    assert (
+        torch.count_nonzero(agent.critics.w_in[0:2, 3:5]) == 0
+        and torch.count_nonzero(agent.targets.w_in[0:2, 3:5]) == 0
+    )
+    assert torch.count_nonzero(agent.actors.trunk.w_in[1, 3:5]) > 0  # π_z does read z
+    s, z = torch.randn(4, 3), torch.randn(4, 2)
+    m = torch.zeros(4, dtype=torch.long)
+    same = [agent.act(s, zz, None, m, deterministic=True) for zz in (z, 10 * z, torch.zeros(4, 0))]
+    assert torch.equal(same[0], same[1]) and torch.equal(same[0], same[2])
+    a = torch.rand(4, 2)
+    q = [agent.critics(agent.joint_input(s, zz, None), a.expand(4, -1, -1))[0:2] for zz in (z, -z)]
+    assert torch.equal(q[0], q[1])
+
+
+def test_running_observation_statistics_match_numpy_over_all_batches():
+    """Agent.update_obs_stats (parallel Welford in batches) equals numpy's mean/std of all the data at once."""
+    from ebeac.agent import Agent
+    from ebeac.config import TrainConfig
+
+    rng = np.random.default_rng(0)
+    cfg = TrainConfig(algo="ebeac", hidden=8, depth=1)
+    agent = Agent(cfg, 3, 2, -np.ones(2, np.float32), np.ones(2, np.float32))
+    s_all, z_all = [], []
+    for n in (1, 5, 17, 3):
+        s = rng.normal(2.0, 3.0, size=(n, 3)).astype(np.float32)
+        z = rng.uniform(-1, 4, size=(n, 2)).astype(np.float32)
+        agent.update_obs_stats(s, z)
+        s_all.append(s)
+        z_all.append(z)
+    x = np.concatenate([np.concatenate(s_all), np.concatenate(z_all)], axis=1).astype(np.float64)
+    np.testing.assert_allclose(agent.obs_mean.numpy(), x.mean(axis=0), rtol=1e-6)
+    np.testing.assert_allclose(agent.obs_std.numpy(), np.sqrt(x.var(axis=0) + 1e-8), rtol=1e-6)
+    s_t, z_t = torch.from_numpy(x[:2, :3].astype(np.float32)), torch.from_numpy(x[:2, 3:].astype(np.float32))
+    joint = agent.joint_input(s_t, z_t, None)
+    expected = (x[:2] - x.mean(axis=0)) / np.sqrt(x.var(axis=0) + 1e-8)
+    np.testing.assert_allclose(joint.numpy(), expected, rtol=1e-5, atol=1e-5)

@@ -100,8 +100,10 @@ class TrainConfig:
     """Width of every hidden layer of actors, critics and discriminator."""
     depth: int = 2
     """Number of hidden layers."""
-    init_temperature: float = 1.0
-    """Initial α (SAC) and initial w_s, w_z (EBE-AC)."""
+    init_temperature: float = 0.1
+    """Initial α (SAC) and initial w_s, w_z (EBE-AC). Choice: 0.1, not SAC's customary 1.0: these tasks pay
+    rewards of order 0.1–1 per step, and an initial entropy bonus of 1 × (≈4 nats) swamps them for thousands of
+    updates while log α decays."""
     normalize_obs: bool = True
     """Feed networks (x − mean) / std of s and z (running statistics of collected data, clipped to ±10).
     Choice: the paper is silent; standard in robot RL (HER, SB3 VecNormalize). See ``Agent.update_obs_stats``."""

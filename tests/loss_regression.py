@@ -77,6 +77,7 @@ def run_updates(
         depth=SIZES["depth"],
         batch_size=SIZES["batch_size"],
         skills=SIZES["skills"],
+        init_temperature=1.0,  # the default when the recording was made
         **config_overrides,
     )
     buf = synthetic_buffer(dz)

@@ -8,6 +8,9 @@ runs) and is stopped at the first evaluation whose headline success rate (π_s; 
 ``ebeac.config.HEADLINE_POLICY``) reaches the threshold, or at the cap. The first time π_z reaches it is
 reported too for EBE-AC. ``wall_s`` is the run's own training wall clock from ``metrics.csv``
 (collection, updates and evaluation; process start-up excluded). JSON on the last line.
+
+``--from-runs DIR`` runs nothing: it reads finished run directories under DIR (e.g. a sweep's trials
+``sac-s0``, ``ebeac-eps0.1-...-s0``) and reports the same figures from their ``metrics.csv``.
 """
 
 from __future__ import annotations
@@ -57,8 +60,11 @@ def run_one(algo, seed, args, extra) -> dict:
     finally:
         proc.terminate()
         proc.wait()
-    rows = _rows(run_dir / "metrics.csv")
-    hit = _first(rows, "eval_headline_success", args.threshold)
+    return _summarise(algo, seed, _rows(run_dir / "metrics.csv"), args.threshold)
+
+
+def _summarise(algo, seed, rows, threshold) -> dict:
+    hit = _first(rows, "eval_headline_success", threshold)
     last = rows[-1] if rows else {}
     out = {
         "algo": algo,
@@ -71,8 +77,21 @@ def run_one(algo, seed, args, extra) -> dict:
         "best_headline_success": max((float(r["eval_headline_success"]) for r in rows), default=math.nan),
     }
     if algo in ("ebeac", "ebeac-diayn"):
-        out["pi_z_first"] = _first(rows, "eval_pi_z_success", args.threshold)
+        out["pi_z_first"] = _first(rows, "eval_pi_z_success", threshold)
+        out["best_pi_z_success"] = max((float(r["eval_pi_z_success"]) for r in rows), default=math.nan)
     return out
+
+
+def from_run(algo, seed, args) -> dict:
+    import json as _json
+
+    for cfg_path in sorted(Path(args.from_runs).rglob("config.json")):
+        cfg = _json.loads(cfg_path.read_text())
+        if cfg.get("algo") == algo and cfg.get("seed") == seed and cfg.get("env_id") == args.env:
+            out = _summarise(algo, seed, _rows(cfg_path.parent / "metrics.csv"), args.threshold)
+            out["run_dir"] = str(cfg_path.parent)
+            return out
+    return {"algo": algo, "seed": seed, "reached": False, "missing": True}
 
 
 def main() -> None:
@@ -84,12 +103,13 @@ def main() -> None:
     parser.add_argument("--cap-minutes", type=float, default=30.0)
     parser.add_argument("--max-steps", type=int, default=1_000_000, help="env-step budget if the cap is not hit")
     parser.add_argument("--out", default="runs/time_to_success")
+    parser.add_argument("--from-runs", metavar="DIR", help="read existing run directories instead of training")
     args, extra = parser.parse_known_args()
     extra = [x for x in extra if x != "--"]
     results = []
     for algo in args.algos.split(","):
         for seed in (int(s) for s in args.seeds.split(",")):
-            r = run_one(algo, seed, args, extra)
+            r = from_run(algo, seed, args) if args.from_runs else run_one(algo, seed, args, extra)
             print(r, flush=True)
             results.append(r)
     summary = {

@@ -175,8 +175,8 @@ def run_sweep(spec: SweepSpec, address: str | None = None, dry_run: bool = False
     ray.init(address=address, include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
     remote = ray.remote(num_cpus=spec.cpus_per_trial)(run_trial)
     futures = {remote.remote(cfg.to_dict(), spec.cpus_per_trial): name for name, cfg in todo}
+    pending = list(futures)
     try:
-        pending = list(futures)
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             name = futures[done[0]]
@@ -187,6 +187,11 @@ def run_sweep(spec: SweepSpec, address: str | None = None, dry_run: bool = False
                 runio.write_json(sweep_dir / name / STATUS_FILE, record)
             results[name] = record
             log.info("trial %s: %s %s", name, record["status"], record.get("error", ""))
+    except KeyboardInterrupt:
+        # Stop the running trials now (their last checkpoints stay; the next run of the sweep resumes them).
+        for future in pending:
+            ray.cancel(future, force=True)
+        raise
     finally:
         ray.shutdown()
     return results

@@ -18,7 +18,7 @@ from ebeac.stats import iqm
 from ebeac.sweep import main as sweep_main
 
 TINY = [
-    "total_steps=150",
+    "total_steps=300",
     "learning_starts=50",
     "eval_every=50",
     "eval_episodes=1",
@@ -89,7 +89,7 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
     for name in final:  # resumed trials have each evaluation row exactly once
         with open(sweep_dir / name / "metrics.csv") as f:
             steps = [int(float(r["env_steps"])) for r in csv.DictReader(f)]
-        assert steps == [50, 100, 150], (name, steps)
+        assert steps == [50, 100, 150, 200, 250, 300], (name, steps)
 
     report = tmp_path / "report"
     assert report_main([str(sweep_dir), "--out", str(report)]) == 0

@@ -33,6 +33,7 @@ RANGE2_RETURN = 0.0
 RANGE3_RETURN = 100.0
 HEADLINE_RETURN = "eval_headline_return"
 HEADLINE_SUCCESS = "eval_headline_success"
+PI_Z_RETURN = "eval_pi_z_return"
 
 
 def find_runs(paths) -> list[Path]:
@@ -91,10 +92,11 @@ def curves(runs: list[dict], key: str, n_points: int = 40) -> tuple[np.ndarray, 
     return grid, np.stack(values)
 
 
-def episodes_to_reach(run: dict, threshold: float) -> float:
-    """Training episodes at the first evaluation whose headline return exceeds ``threshold`` (nan: never)."""
+def episodes_to_reach(run: dict, threshold: float, key: str = HEADLINE_RETURN) -> float:
+    """Training episodes at the first evaluation whose return ``key`` (default: the headline policy's) exceeds
+    ``threshold`` (nan: never)."""
     m = run["metrics"]
-    ret = m.get(HEADLINE_RETURN)
+    ret = m.get(key)
     if ret is None:
         return math.nan
     hits = np.flatnonzero(ret > threshold)
@@ -127,6 +129,16 @@ def table_rows(groups) -> list[dict]:
             reached = int(np.isfinite(eps).sum())
             row[f"episodes_to_{name}_iqm_ci95"] = _fmt_ci(eps, 0) if reached else "not reached"
             row[f"{name}_reached"] = f"{reached}/{len(runs)}"
+        # π_z, EBE-AC's heuristic policy, is evaluated too: its figures sit beside the headline (π_s) ones.
+        if all(PI_Z_RETURN in r["metrics"] for r in runs):
+            final_z = np.array([r["metrics"][PI_Z_RETURN][-1] for r in runs], float)
+            eps = np.array([episodes_to_reach(r, RANGE2_RETURN, PI_Z_RETURN) for r in runs])
+            reached = int(np.isfinite(eps).sum())
+            row["pi_z_final_return_iqm_ci95"] = _fmt_ci(final_z, 1)
+            reach_text = _fmt_ci(eps, 0) if reached else "not reached"
+            row["pi_z_episodes_to_range2"] = f"{reach_text} ({reached}/{len(runs)})"
+        else:
+            row["pi_z_final_return_iqm_ci95"] = row["pi_z_episodes_to_range2"] = "-"
         rows.append(row)
     return rows
 
@@ -145,9 +157,9 @@ def write_table(rows: list[dict], out: Path) -> str:
     return md
 
 
-def _band(ax, grid, values, label):
+def _band(ax, grid, values, label, linestyle="-"):
     centre = iqm(values, axis=0)
-    line = ax.plot(grid, centre, label=f"{label} (n={len(values)})")[0]
+    line = ax.plot(grid, centre, linestyle=linestyle, label=f"{label} (n={len(values)})")[0]
     if len(values) > 1:
         lo, hi = bootstrap_ci(values)
         ax.fill_between(grid, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
@@ -170,9 +182,19 @@ def plot(groups, out: Path) -> list[Path]:
                 _band(ax, grid, values, name)
                 centre = iqm(values, axis=0)
                 rows_csv += [(label, hset, key, g, c) for g, c in zip(grid, centre, strict=True)]
+        if label.startswith("EBE-AC"):
+            for ax, key in zip(axes, (PI_Z_RETURN, "eval_pi_z_success"), strict=True):
+                grid, values = curves(runs, key)
+                if values.size:
+                    _band(ax, grid, values, f"{name} π_z", linestyle="--")
+                    rows_csv += [(label, hset, key, g, c) for g, c in zip(grid, iqm(values, axis=0), strict=True)]
     axes[0].axhline(RANGE2_RETURN, color="grey", lw=0.8, ls="--")
     axes[0].axhline(RANGE3_RETURN, color="grey", lw=0.8, ls="--")
-    axes[0].set(xlabel="training episodes", ylabel="evaluation return (IQM, 95% CI)", title="Episode reward")
+    axes[0].set(
+        xlabel="training episodes",
+        ylabel="evaluation return (IQM, 95% CI)",
+        title="Episode reward (solid: headline π_s; dashed: EBE-AC's π_z)",
+    )
     axes[1].set(xlabel="training episodes", ylabel="evaluation success rate", title="Success rate", ylim=(-0.05, 1.05))
     axes[0].legend(fontsize=8)
     fig.tight_layout()

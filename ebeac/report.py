@@ -82,8 +82,10 @@ def curves(runs: list[dict], key: str, n_points: int = 40) -> tuple[np.ndarray, 
     usable = [r for r in runs if key in r["metrics"] and np.isfinite(r["metrics"][key]).any()]
     if not usable:
         return np.zeros(0), np.zeros((0, 0))
+    # Only where every run has evaluations: from the latest first evaluation to the earliest last one.
+    low = max(float(np.nanmin(r["metrics"]["episodes"])) for r in usable)
     top = min(float(np.nanmax(r["metrics"]["episodes"])) for r in usable)
-    grid = np.linspace(0.0, top, n_points)
+    grid = np.linspace(low, max(low, top), n_points)
     values = []
     for r in usable:
         x, y = r["metrics"]["episodes"], r["metrics"][key]

@@ -23,7 +23,9 @@ import json
 import logging
 import os
 import shutil
+import signal
 import sys
+import threading
 import time
 import tomllib
 from pathlib import Path
@@ -248,6 +250,10 @@ def build_spec(args: argparse.Namespace) -> SweepSpec:
     return SweepSpec(**data)
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="ebeac-sweep", description="Run a grid of training runs on Ray.")
     parser.add_argument("sweep_file", nargs="?", help="YAML or TOML sweep file (keys: SweepSpec fields)")
@@ -262,6 +268,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--dry-run", action="store_true", help="list the trials and their status, run nothing")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM (a scheduler, `kill`) stops a sweep as Ctrl-C does: trials cancelled, resumable. SIGINT is
+        # set explicitly too: a shell starts background jobs with SIGINT ignored, and Python keeps that.
+        previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        return _run(args)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         spec = build_spec(args)
         grid(spec)

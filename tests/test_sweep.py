@@ -64,7 +64,7 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
                 break
         else:
             pytest.fail("the first sweep run never got one trial finished and one part-way")
-        os.killpg(proc.pid, signal.SIGINT)
+        os.kill(proc.pid, signal.SIGTERM)  # as a scheduler or `kill` would; handled like Ctrl-C
         proc.wait(timeout=120)
     finally:
         try:

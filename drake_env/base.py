@@ -17,8 +17,7 @@ from .scene import PhysicsConfig, Scene
 
 log = logging.getLogger(__name__)
 
-R_WTCP_DOWN = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-"""The held TCP orientation: approach axis straight down, closing axis along world x."""
+R_WTCP_DOWN = robot_model.R_WTCP_DOWN
 MAX_TCP_STEP_M = 0.03
 """ee_delta: the largest TCP displacement per step and axis (an action component of ±1), m."""
 MAX_FINGER_STEP_M = 0.008

@@ -25,11 +25,8 @@ from models import robot as robot_model
 
 log = logging.getLogger(__name__)
 
-R_WTCP_DOWN = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-"""Top-down TCP orientation: approach axis (+z_T) along world -z, closing axis (+y_T) along world -x.
-
-The orientation Pick-and-Lift's ``ee_delta`` mode holds (``drake_env.base.R_WTCP_DOWN``; restated here so
-that ``heuristics`` depends on ``models`` only)."""
+R_WTCP_DOWN = robot_model.R_WTCP_DOWN
+"""Top-down TCP orientation (defined in :mod:`models.robot`, shared with the env's ee_delta control)."""
 HOME_TCP_M = np.array([0.25, 0.11, 0.22])
 """Where the canonical IK seed :attr:`Kinematics.home_q` puts the TCP (top-down), m: mid-workspace."""
 

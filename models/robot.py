@@ -21,6 +21,8 @@ import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import numpy as np
+
 from .meshes import cache_dir, stl_as_obj
 
 ARM_JOINTS = (
@@ -47,6 +49,10 @@ FINGER_EFFORT_N = 20.0
 
 HOME_Q = (0.0, -1.9, 1.9, -1.571, -1.571, 0.0)
 """A home configuration with the gripper pointing down, above the table in front of the robot."""
+
+R_WTCP_DOWN = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+"""The top-down TCP orientation R_WTcp held by ``ee_delta`` control and assumed by the heuristics' waypoints:
+approach axis (+z of tcp) along world −z, closing axis (+y of tcp) along world −x."""
 
 _VERSION = "2"
 _PALM = (0.04, 0.10, 0.03)

@@ -14,9 +14,14 @@ take 100× longer, one thread waiting for the other to be scheduled). SB3 comes 
 extra (``pip install -c constraints.txt -e ".[bench]"``); without it only our learners are measured and the
 script says so.
 
+``--precision highest,medium`` also measures every learner (SB3's too, so the ratios stay like for like) with
+``torch.set_float32_matmul_precision("medium")``: float32 matmuls with bfloat16 inputs and float32 accumulation
+(oneDNN on AMX), our ``matmul_precision`` option.
+
 Prints one line per measurement and a JSON object on the last line: ``sac_updates_per_s``, ``ebeac_updates_per_s``,
-``sb3_sac_updates_per_s``, ``sac_over_sb3``, ``ebeac_over_sb3`` at the best thread setting, ``by_threads`` with the
-same keys per thread count, and the settings.
+``sb3_sac_updates_per_s``, ``sac_over_sb3``, ``ebeac_over_sb3`` at the best thread setting of the first precision
+(``precision_medium`` holds the same keys for the second), ``by_threads`` with the same keys per thread count
+(``"1"``, ``"2"``, ``"1-medium"``, ...), and the settings.
 """
 
 from __future__ import annotations
@@ -124,6 +129,12 @@ def _parse_overrides(items: list[str]) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", default="1,2", help="comma-separated torch thread counts to measure")
+    parser.add_argument(
+        "--precision",
+        default="highest",
+        help="comma-separated torch.set_float32_matmul_precision values to measure (applied to every learner, "
+        "SB3 included): highest (fp32, the default maths) | medium (bf16 matmul inputs, fp32 accumulation)",
+    )
     parser.add_argument("--updates", type=int, default=300, help="timed updates per learner per round")
     parser.add_argument("--rounds", type=int, default=3, help="timed rounds (the median counts)")
     parser.add_argument("--warmup", type=int, default=50, help="untimed updates per learner first")
@@ -140,7 +151,9 @@ def main() -> None:
     else:
         learners["sb3_sac"] = sb3
     by_threads = {}
-    for threads in [int(t) for t in args.threads.split(",")]:
+    settings = [(p, int(t)) for p in args.precision.split(",") for t in args.threads.split(",")]
+    for precision, threads in settings:
+        torch.set_float32_matmul_precision(precision)
         torch.set_num_threads(threads)
         for steps in learners.values():
             _rate(steps, args.warmup, args.max_seconds)
@@ -155,12 +168,21 @@ def main() -> None:
                     statistics.median(rates[name]) / statistics.median(rates["sb3_sac"]), 3
                 )
         result["rounds"] = {name: [round(x, 1) for x in r] for name, r in rates.items()}
-        by_threads[str(threads)] = result
-        print(f"threads={threads}", json.dumps(result), flush=True)
-    best = max(by_threads, key=lambda t: by_threads[t]["sac_updates_per_s"])
-    out = {k: v for k, v in by_threads[best].items() if k != "rounds"}
+        key = str(threads) if precision == "highest" else f"{threads}-{precision}"
+        by_threads[key] = result
+        print(f"threads={threads} precision={precision}", json.dumps(result), flush=True)
+    out: dict = {}
+    for precision in args.precision.split(","):
+        keys = [str(t) if precision == "highest" else f"{t}-{precision}" for t in args.threads.split(",")]
+        best = max(keys, key=lambda k: by_threads[k]["sac_updates_per_s"])
+        headline = {k: v for k, v in by_threads[best].items() if k != "rounds"}
+        headline["best_threads"] = int(best.split("-")[0])
+        if precision == "highest" or not out:
+            out.update(headline, precision=precision)
+        else:
+            out[f"precision_{precision}"] = headline
     out.update(
-        best_threads=int(best), by_threads=by_threads, overrides=overrides, torch=str(torch.__version__),
+        by_threads=by_threads, overrides=overrides, torch=str(torch.__version__),
         batch_size=BATCH, hidden=HIDDEN, depth=DEPTH, state_dim=STATE_DIM, heuristic_dim=HEURISTIC_DIM,
         action_dim=ACTION_DIM, updates=args.updates, rounds=args.rounds,
     )  # fmt: skip

@@ -13,6 +13,9 @@ from typing import Any
 ALGOS: tuple[str, ...] = ("sac", "ebeac", "diayn", "ebeac-diayn")
 """Valid values of :attr:`TrainConfig.algo`."""
 
+MATMUL_PRECISIONS: tuple[str, ...] = ("highest", "high", "medium")
+"""Valid values of :attr:`TrainConfig.matmul_precision` (those of ``torch.set_float32_matmul_precision``)."""
+
 DEFAULT_EPSILON: dict[str, float] = {"ebeac": 0.1, "ebeac-diayn": 0.2}
 """Paper footnote 6: the best ε was 0.1 for EBE-AC and 0.2 for EBE-AC + DIAYN."""
 
@@ -66,6 +69,12 @@ class TrainConfig:
     """Seed of torch, numpy generators, replay sampling and environments."""
     num_envs: int = 1
     """Parallel training environments (SyncVectorEnv for 1, AsyncVectorEnv above)."""
+    overlap: bool = False
+    """Step the training envs in worker processes *while* the learner does the gradient steps owed for the previous
+    transition (``step_async`` → updates → ``step_wait``). Deterministic and exactly resumable like the default;
+    every update sees the same buffer as without overlap, but the action of step t + 1 is chosen before (not after)
+    the updates owed for step t: the behaviour policy lags one step's updates. Pays when an env step is a sizeable
+    part of an update's time (``benchmarks/overlap.py``); needs a free core."""
     device: str = "auto"
     """Torch device; ``auto`` picks cuda when available."""
     torch_deterministic: bool = True
@@ -75,6 +84,12 @@ class TrainConfig:
     reference machine, idle, 2 threads make an update 1.4x (SAC) to 1.7x (EBE-AC) faster; but the env workers (one
     process per env) need the cores too, and on busy cores a thread waiting for the other makes updates up to 50x
     slower (``benchmarks/learner_throughput.py``). Results do not depend on it (float rounding aside)."""
+
+    matmul_precision: str = "highest"
+    """``torch.set_float32_matmul_precision`` for training: ``highest`` (float32 maths, the reference) | ``high`` |
+    ``medium`` (on CPUs with AMX, oneDNN multiplies float32 matrices with bfloat16 inputs and float32 accumulation,
+    like TF32 on GPUs: 1.2–1.4x faster updates here, ``benchmarks/learner_throughput.py --precision
+    highest,medium``; rounding of ~3 significant digits in each matmul, see ``tests/test_learner_maths.py``)."""
 
     buffer_size: int = 1_000_000
     """Replay capacity in transitions (numpy arrays; pages are only committed as they fill)."""
@@ -185,6 +200,10 @@ class TrainConfig:
             raise ValueError(f"need 0 < tau <= 1 and 0 <= gamma <= 1, got tau={self.tau}, gamma={self.gamma}")
         if uses_skills(self.algo) and self.skills < 1:
             raise ValueError(f"skills must be >= 1 for {self.algo}, got {self.skills}")
+        if self.matmul_precision not in MATMUL_PRECISIONS:
+            raise ValueError(
+                f"unknown matmul_precision {self.matmul_precision!r}; valid: {', '.join(MATMUL_PRECISIONS)}"
+            )
         if self.replay_keep < 0:
             raise ValueError(f"replay_keep must be >= 0, got {self.replay_keep}")
         if self.init_temperature <= 0:

@@ -94,8 +94,13 @@ def env_fn(env_id: str, heuristics: str, **kwargs: Any) -> Callable[[], gym.Env]
     return thunk
 
 
-def make_vector_env(env_id: str, heuristics: str, num_envs: int, **kwargs: Any) -> gym.vector.VectorEnv:
+def make_vector_env(
+    env_id: str, heuristics: str, num_envs: int, asynchronous: bool | None = None, **kwargs: Any
+) -> gym.vector.VectorEnv:
     """SyncVectorEnv for one env, AsyncVectorEnv (one process each) above, both with same-step autoreset.
+
+    ``asynchronous`` forces one or the other (True: worker processes even for one env, so that the caller can
+    compute while the envs step).
 
     Same-step autoreset: when sub-env i ends, ``step`` returns its reset observation and puts the true final
     observation in ``info["final_obs"][i]`` (used as s'), and its last info in ``info["final_info"]``.
@@ -104,7 +109,7 @@ def make_vector_env(env_id: str, heuristics: str, num_envs: int, **kwargs: Any) 
         raise RuntimeError(f"gymnasium >= 1.1 is required (same-step autoreset), found {gym.__version__}")
     fns = [env_fn(env_id, heuristics, **kwargs) for _ in range(num_envs)]
     mode = gym.vector.AutoresetMode.SAME_STEP
-    if num_envs == 1:
+    if not (num_envs > 1 if asynchronous is None else asynchronous):
         return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode)
     return gym.vector.AsyncVectorEnv(fns, autoreset_mode=mode)
 

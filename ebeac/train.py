@@ -87,6 +87,7 @@ class Trainer:
         torch.backends.cudnn.benchmark = not config.torch_deterministic
         if config.torch_threads:
             torch.set_num_threads(config.torch_threads)
+        torch.set_float32_matmul_precision(config.matmul_precision)
         check_env_id(config.env_id)
         self.heuristic_names = parse_heuristics(config.effective_heuristics)
         self.run_dir = Path(config.run_dir) if config.run_dir else default_run_dir(config)
@@ -98,7 +99,8 @@ class Trainer:
 
         torch.manual_seed(config.seed)
         self.rng = np.random.default_rng(config.seed)
-        self.envs = make_vector_env(config.env_id, config.effective_heuristics, config.num_envs)
+        asynchronous = config.num_envs > 1 or config.overlap
+        self.envs = make_vector_env(config.env_id, config.effective_heuristics, config.num_envs, asynchronous)
         self.eval_env = None
         self.record_env = None
         try:
@@ -289,7 +291,7 @@ class Trainer:
         skill = self.rng.integers(0, skills, size=n) if skills else np.zeros(n, np.int64)
         ep_return, ep_len = np.zeros(n), np.zeros(n, np.int64)
         sums: dict[str, torch.Tensor] = {}
-        n_updates = steps = m_total = 0
+        n_updates = steps = m_total = pending = 0
         returns, successes = [], []
         last_check = time.perf_counter()
         while c["env_steps"] < boundary:
@@ -300,7 +302,13 @@ class Trainer:
                 to = lambda x: torch.from_numpy(x).to(self.device)  # noqa: E731
                 action = agent.act(to(s), to(z), to(skill) if skills else None, to(m)).cpu().numpy()
             action = action.astype(np.float32)
-            next_obs, reward, terminated, truncated, infos = self.envs.step(action)
+            if cfg.overlap:
+                self.envs.step_async(action)
+                n_updates += self._updates(pending, sums)
+                pending = 0
+                next_obs, reward, terminated, truncated, infos = self.envs.step_wait()
+            else:
+                next_obs, reward, terminated, truncated, infos = self.envs.step(action)
             done = np.logical_or(terminated, truncated)
             next_s, next_z = final_next_obs(next_obs, infos, done)
             agent.update_obs_stats(s, z)
@@ -326,16 +334,11 @@ class Trainer:
             m_total += int(m.sum())
             if c["env_steps"] >= cfg.learning_starts:
                 self.owed_updates += cfg.utd * n
-                k = int(self.owed_updates)
-                self.owed_updates -= k
-                for _ in range(k):
-                    info = agent.update(self.buffer.sample(cfg.batch_size, self.device))
-                    for key, value in info.items():
-                        sums[key] = sums[key] + value if key in sums else value
-                    if self.on_update is not None:
-                        self.on_update(c["updates"], info)
-                    c["updates"] += 1
-                    n_updates += 1
+                pending = int(self.owed_updates)
+                self.owed_updates -= pending
+                if not cfg.overlap:
+                    n_updates += self._updates(pending, sums)
+                    pending = 0
             bar.update(n)
             now = time.perf_counter()
             if now - last_check > 2.0:
@@ -344,6 +347,7 @@ class Trainer:
                 if self.recent:
                     rets, succ = zip(*self.recent, strict=True)
                     bar.set_postfix(ret=f"{np.mean(rets):.1f}", succ=f"{_nanmean(succ):.2f}", refresh=False)
+        n_updates += self._updates(pending, sums)  # overlap: the last step's updates (no step left to hide them)
         means = {}
         if sums:
             keys = list(sums)
@@ -357,6 +361,18 @@ class Trainer:
             "returns": returns,
             "successes": successes,
         }
+
+    def _updates(self, k: int, sums: dict[str, torch.Tensor]) -> int:
+        """``k`` gradient steps; their diagnostics are added into ``sums``. Returns ``k``."""
+        c, cfg = self.counters, self.config
+        for _ in range(k):
+            info = self.agent.update(self.buffer.sample(cfg.batch_size, self.device))
+            for key, value in info.items():
+                sums[key] = sums[key] + value if key in sums else value
+            if self.on_update is not None:
+                self.on_update(c["updates"], info)
+            c["updates"] += 1
+        return k
 
     def _record_first_episode(self) -> None:
         """Replay (and video) of the headline policy's first evaluation episode (same seed, so the same episode)."""

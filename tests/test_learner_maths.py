@@ -232,6 +232,32 @@ def test_losses_match_the_recording():
     assert all(r["excess"] <= 0 for r in result.values()), result
 
 
+def test_medium_matmul_precision_stays_near_the_recording():
+    """``matmul_precision=medium`` (bfloat16 matmul inputs) changes rounding, not maths: over the first 20 float32
+    updates every diagnostic stays within 10% of its own scale (max |recorded|) of the fp32 recording (measured:
+    0.06–7%; a maths change gives order-one errors), and on a CPU with bfloat16 support the setting takes effect
+    (deviations far above float32 rounding, which is 1e-6 here)."""
+    import json
+
+    from tests import loss_regression
+
+    recording = json.loads(loss_regression.RECORDING.read_text())["float32"]
+    previous = torch.get_float32_matmul_precision()
+    torch.set_float32_matmul_precision("medium")
+    try:
+        worst = {}
+        for algo in loss_regression.ALGOS:
+            new = loss_regression.run_updates(algo, 20, torch.float32)
+            for key, values in recording[algo].items():
+                ref, got = np.asarray(values[:20]), np.asarray(new[key])
+                worst[f"{algo}/{key}"] = float(np.max(np.abs(got - ref)) / (np.max(np.abs(ref)) + 1e-3))
+    finally:
+        torch.set_float32_matmul_precision(previous)
+    assert max(worst.values()) < 0.1, sorted(worst.items(), key=lambda kv: -kv[1])[:3]
+    if torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported():
+        assert max(worst.values()) > 1e-4, "matmul_precision=medium had no effect"
+
+
 def test_stacked_members_equal_the_one_network_modules():
     """Agent's stacked actor/critic members compute what the Actor/TwinQ they were initialised from compute."""
     from ebeac.networks import StackedActor, StackedMLP

@@ -116,6 +116,7 @@ def _error_line(capsys) -> str:
         (["--epsilon", "-0.1"], "epsilon must be in [0, 1]"),
         (["--algo", "ebeac", "--heuristics", ""], "non-empty --heuristics"),
         (["--total-steps", "abc"], "invalid int value"),
+        (["--matmul-precision", "low"], "valid: highest, high, medium"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(fake_heuristics, tmp_path, capsys, flags, needle):
@@ -184,3 +185,44 @@ def test_metrics_csv_is_rectangular(fake_heuristics, tmp_path):
     assert len({len(r) for r in rows}) == 1 and len(rows) == 3  # header + steps 100, 150
     first = dict(zip(rows[0], rows[1], strict=True))
     assert first["q_loss_pi_s"] == "nan" and first["updates"] == "0"  # no update before learning_starts
+
+
+def test_overlap_acts_one_update_behind_and_stays_exact(fake_heuristics, tiny, tmp_path):
+    """--overlap: each update sees the same buffer as in sequential training, the same number of updates happens,
+    but the action of step t + 1 is chosen before (not after) the update owed for step t; and the run is
+    deterministic and exactly resumable."""
+
+    def schedule(config):
+        trainer = Trainer(config)
+        sizes: list[int] = []
+        updates_at_act: list[int] = []
+        act = trainer.agent.act
+
+        def recording_act(*args, **kwargs):
+            updates_at_act.append(trainer.counters["updates"])
+            return act(*args, **kwargs)
+
+        trainer.agent.act = recording_act
+        trainer.on_update = lambda i, info: sizes.append(len(trainer.buffer))
+        trainer.train()
+        return sizes, updates_at_act
+
+    seq_sizes, seq_acts = schedule(tiny(algo="ebeac", total_steps=200, eval_episodes=0))
+    ovl_sizes, ovl_acts = schedule(tiny(algo="ebeac", total_steps=200, eval_episodes=0, overlap=True))
+    assert len(seq_sizes) == 151  # one update per step from step 50 (learning_starts) to 200
+    assert ovl_sizes == seq_sizes  # the same data at every update
+    assert len(seq_acts) == len(ovl_acts) == 150  # policy actions for steps 51..200
+    assert seq_acts == list(range(1, 151))
+    # one update behind, except right after the segment boundary at step 100 (the last step's update is done
+    # before evaluation, so each segment starts level)
+    assert ovl_acts == [n if i == 50 else n - 1 for i, n in enumerate(seq_acts)]
+    flags = ["--algo", "ebeac", "--eval-every", "60", "--overlap"]
+    rc, full = _train(tmp_path, *flags, "--total-steps", "180", name="full")
+    assert rc == 0
+    rc, again = _train(tmp_path, *flags, "--total-steps", "180", name="again")
+    assert rc == 0
+    rc, part = _train(tmp_path, *flags, "--total-steps", "120", name="part")
+    assert rc == 0 and cli.main(["--resume", part, "--total-steps", "180", "--no-progress"]) == 0
+    assert _rows(full) == _rows(again) == _rows(part)
+    _, seq = _train(tmp_path, "--algo", "ebeac", "--eval-every", "60", "--total-steps", "180", name="seq")
+    assert _rows(full) != _rows(seq)  # a different (equally valid) schedule

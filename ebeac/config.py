@@ -74,7 +74,7 @@ class TrainConfig:
     transition (``step_async`` → updates → ``step_wait``). Deterministic and exactly resumable like the default;
     every update sees the same buffer as without overlap, but the action of step t + 1 is chosen before (not after)
     the updates owed for step t: the behaviour policy lags one step's updates. Pays when an env step is a sizeable
-    part of an update's time (``benchmarks/overlap.py``); needs a free core."""
+    part of an update's time (``benchmarks/train_throughput.py``); needs a free core."""
     device: str = "auto"
     """Torch device; ``auto`` picks cuda when available."""
     torch_deterministic: bool = True

@@ -171,3 +171,35 @@ def test_report_numbers_are_the_iqm_of_the_seeds(tmp_path, capsys):
 def test_report_on_nothing_exits_2(tmp_path, capsys):
     assert report_main([str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "no run directories" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_sweep_runs_on_an_existing_cluster_given_its_address(tmp_path, capsys):
+    """--address: the trials go to a Ray cluster started beforehand (`ray start --head`; one node here)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    ray_bin = os.path.join(os.path.dirname(sys.executable), "ray")
+    temp_dir = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))  # short: Ray's unix sockets live under it
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    start = [ray_bin, "start", "--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
+             f"--temp-dir={temp_dir}", "--disable-usage-stats"]  # fmt: skip
+    subprocess.run(start, check=True, env=env, capture_output=True, timeout=120)
+    try:
+        sweep_dir = tmp_path / "sweep"
+        args = _args(sweep_dir, algos="sac", seeds="0")
+        assert sweep_main([*args, "--address", f"127.0.0.1:{port}"]) == 0
+        assert _statuses(sweep_dir) == {"sac-s0": "finished"}
+        # the trial ran inside the cluster's worker processes, not in a Ray instance of our own
+        assert list((temp_dir).glob("session_*/logs")), "no session of the started cluster"
+        rows = list(csv.DictReader(open(sweep_dir / "sac-s0" / "metrics.csv")))
+        assert int(float(rows[-1]["env_steps"])) == 300
+    finally:
+        subprocess.run([ray_bin, "stop", "--force"], env=env, capture_output=True, timeout=120)
+        shutil.rmtree(temp_dir, ignore_errors=True)

@@ -37,8 +37,11 @@ PRESETS: dict[str, dict[str, Any]] = {
         hidden=64,
         skills=2,
     ),
+    "fast": dict(utd=0.5, matmul_precision="medium"),
 }
-"""Named overrides of the defaults; ``smoke`` finishes in under a minute on PickAndLift."""
+"""Named overrides of the defaults; ``smoke`` finishes in under a minute on PickAndLift; ``fast`` is the setting
+that reached 80% Pick-and-Lift success within 30 minutes here (half an update per env step, bfloat16 matmul inputs;
+RESULTS.md)."""
 
 
 def uses_heuristics(algo: str) -> bool:
@@ -103,8 +106,12 @@ class TrainConfig:
     """Adam learning rate of the log-temperatures (log α; log w_s, log w_z)."""
     discriminator_lr: float = 3e-4
     """Adam learning rate of the DIAYN discriminator q(c|s)."""
-    gamma: float = 0.99
-    """Discount factor γ."""
+    gamma: float = 0.98
+    """Discount factor γ. Choice: 0.98 (the paper gives none). Measured on Pick-and-Lift (EBE-AC, seed 0, UTD 0.5,
+    RESULTS.md): with 0.99, π_z's critic diverged (mean Q_z 150 → 670 between 65k and 115k steps, far above the
+    largest achievable return, ~110) and π_s reached 50% success by 115k steps; with 0.98, Q_z stayed near 130 and
+    π_s reached 80% at 115k. With time limits bootstrapped, holding the cube is worth up to 1/(1 − γ) per-step
+    rewards: 100 at 0.99, close to the 110 success bonus, 50 at 0.98. HER's manipulation tasks use 0.98 too."""
     tau: float = 0.005
     """Polyak coefficient of the target critics (Alg. 1 l.19)."""
     utd: float = 1.0

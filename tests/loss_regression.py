@@ -77,7 +77,8 @@ def run_updates(
         depth=SIZES["depth"],
         batch_size=SIZES["batch_size"],
         skills=SIZES["skills"],
-        init_temperature=1.0,  # the default when the recording was made
+        init_temperature=1.0,  # the defaults when the recording was made
+        gamma=0.99,
         **config_overrides,
     )
     buf = synthetic_buffer(dz)

@@ -1,14 +1,15 @@
-"""End-to-end training speed (env steps and gradient steps per second) with and without ``--overlap``.
+"""End-to-end training speed (env steps and gradient steps per second) by way of collecting.
 
     python benchmarks/train_throughput.py [--algo ebeac] [--utd 1,0.5] [--steps 1500] [--rounds 2]
-        [--precision highest] [--env drake_env/PickAndLift-v0]
+        [--precision highest] [--modes sequential,overlap] [--env drake_env/PickAndLift-v0]
 
-For each setting (overlap off/on × UTD × matmul precision) a ``Trainer`` collects ``--warmup`` random steps
+Modes: ``sequential`` (the default loop), ``overlap`` (``--overlap``), ``collectorsN`` (``--collectors N``). For
+each setting (mode × UTD × matmul precision) a ``Trainer`` collects ``--warmup`` random steps
 (``learning_starts``; the buffer fills, nothing is timed) and then ``--steps`` steps with policy actions and
 ``utd`` updates per step; the figure is that second segment's ``env_steps_per_s`` and ``updates_per_s`` from
 ``metrics.csv`` (collection + updates; no evaluation). Settings are run in turns, ``--rounds`` times, and the
-median counts (the CPUs are shared). JSON on the last line: per setting the rates, and ``overlap_speedup`` per UTD
-(overlap on / off, same run).
+median counts (the CPUs are shared). JSON on the last line: per setting the rates, and ``speedup`` of each mode
+over ``sequential`` per UTD and precision (same run).
 """
 
 from __future__ import annotations
@@ -21,12 +22,13 @@ import tempfile
 from pathlib import Path
 
 
-def one(algo: str, env: str, utd: float, overlap: bool, precision: str, warmup: int, steps: int, out: Path) -> dict:
+def one(algo: str, env: str, utd: float, mode: str, precision: str, warmup: int, steps: int, out: Path) -> dict:
     from ebeac.config import TrainConfig
     from ebeac.train import Trainer
 
     config = TrainConfig(
-        algo=algo, env_id=env, utd=utd, overlap=overlap, matmul_precision=precision, learning_starts=warmup,
+        algo=algo, env_id=env, utd=utd, overlap=mode == "overlap", matmul_precision=precision, learning_starts=warmup,
+        collectors=int(mode[len("collectors"):]) if mode.startswith("collectors") else 0,
         eval_every=warmup, total_steps=warmup + steps, eval_episodes=0, replays=False, tensorboard=False,
         progress=False, seed=0, run_dir=str(out),
     )  # fmt: skip
@@ -40,21 +42,24 @@ def main() -> None:
     parser.add_argument("--env", default="drake_env/PickAndLift-v0")
     parser.add_argument("--utd", default="1,0.5", help="comma-separated update-to-data ratios")
     parser.add_argument("--precision", default="highest", help="comma-separated matmul precisions")
+    parser.add_argument("--modes", default="sequential,overlap", help="sequential, overlap, collectors1, ...")
     parser.add_argument("--warmup", type=int, default=1000, help="random steps first (not timed)")
     parser.add_argument("--steps", type=int, default=1500, help="timed steps per setting")
     parser.add_argument("--rounds", type=int, default=2)
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
-    settings = [
-        (float(u), ov, p) for p in args.precision.split(",") for u in args.utd.split(",") for ov in (False, True)
-    ]
+    modes = args.modes.split(",")
+    for mode in modes:
+        if mode not in ("sequential", "overlap") and not (mode.startswith("collectors") and mode[10:].isdigit()):
+            parser.error(f"unknown mode {mode!r}; valid: sequential, overlap, collectorsN (N >= 1)")
+    settings = [(float(u), m, p) for p in args.precision.split(",") for u in args.utd.split(",") for m in modes]
     rates: dict[str, list[dict]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.rounds):
-            for utd, overlap, precision in settings:
-                name = f"utd{utd:g}-{'overlap' if overlap else 'sequential'}-{precision}"
+            for utd, mode, precision in settings:
+                name = f"utd{utd:g}-{mode}-{precision}"
                 out = Path(tmp) / f"{name}-{r}"
-                result = one(args.algo, args.env, utd, overlap, precision, args.warmup, args.steps, out)
+                result = one(args.algo, args.env, utd, mode, precision, args.warmup, args.steps, out)
                 rates.setdefault(name, []).append(result)
                 print(name, json.dumps({k: round(v, 1) for k, v in result.items()}), flush=True)
     summary: dict = {"algo": args.algo, "env": args.env, "steps": args.steps, "rounds": args.rounds, "settings": {}}
@@ -63,12 +68,13 @@ def main() -> None:
             key: round(statistics.median(r[key] for r in rs), 1) for key in ("env_steps_per_s", "updates_per_s")
         }
     speedups = {}
-    for utd, overlap, precision in settings:
-        if overlap:
-            on = summary["settings"][f"utd{utd:g}-overlap-{precision}"]["env_steps_per_s"]
-            off = summary["settings"][f"utd{utd:g}-sequential-{precision}"]["env_steps_per_s"]
-            speedups[f"utd{utd:g}-{precision}"] = round(on / off, 3)
-    summary["overlap_speedup"] = speedups
+    if "sequential" in modes:
+        for utd, mode, precision in settings:
+            if mode != "sequential":
+                on = summary["settings"][f"utd{utd:g}-{mode}-{precision}"]["env_steps_per_s"]
+                off = summary["settings"][f"utd{utd:g}-sequential-{precision}"]["env_steps_per_s"]
+                speedups[f"utd{utd:g}-{mode}-{precision}"] = round(on / off, 3)
+    summary["speedup"] = speedups
     print(json.dumps(summary))
 
 

@@ -78,6 +78,16 @@ class TrainConfig:
     every update sees the same buffer as without overlap, but the action of step t + 1 is chosen before (not after)
     the updates owed for step t: the behaviour policy lags one step's updates. Pays when an env step is a sizeable
     part of an update's time (``benchmarks/train_throughput.py``); needs a free core."""
+    collectors: int = 0
+    """Collector processes (0: collect in the learner's process). Each runs its own env and a copy of the policies
+    and collects ``collect_chunk`` steps per round, acting with the weights the learner had at the round's start,
+    while the learner does the gradient steps owed for the previous round: the behaviour policy lags up to one
+    round's updates (like Ape-X's actors) and one message per chunk replaces a round trip per step. ε-draws,
+    skills, warm-up and policy noise come from each collector's own generators, seeded from (seed, segment,
+    collector), so runs stay deterministic and exactly resumable. Replaces ``num_envs``/``overlap``; needs free
+    cores (``benchmarks/collector_throughput.py``)."""
+    collect_chunk: int = 50
+    """Steps each collector takes per round when ``collectors`` > 0 (the last round of a segment may be shorter)."""
     device: str = "auto"
     """Torch device; ``auto`` picks cuda when available."""
     torch_deterministic: bool = True
@@ -199,6 +209,12 @@ class TrainConfig:
         for name in positive:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.collectors < 0 or self.collect_chunk < 1:
+            raise ValueError(
+                f"need collectors >= 0 and collect_chunk >= 1, got {self.collectors} and {self.collect_chunk}"
+            )
+        if self.collectors and (self.num_envs > 1 or self.overlap):
+            raise ValueError("collectors > 0 replaces num_envs > 1 and overlap (collectors always overlap): use one")
         if self.torch_threads < 0:
             raise ValueError(f"torch_threads must be >= 0 (0: torch's default), got {self.torch_threads}")
         if self.eval_episodes < 0 or self.learning_starts < 0 or self.utd < 0:

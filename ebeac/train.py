@@ -26,6 +26,7 @@ import torch
 from ebeac import runio
 from ebeac.agent import Agent
 from ebeac.buffer import ReplayBuffer
+from ebeac.collect import FIELDS, CollectorPool, actor_weights
 from ebeac.config import HEADLINE_POLICY, TrainConfig, uses_heuristics, uses_skills
 from ebeac.envs import (
     EnvSpecError,
@@ -99,11 +100,14 @@ class Trainer:
 
         torch.manual_seed(config.seed)
         self.rng = np.random.default_rng(config.seed)
-        asynchronous = config.num_envs > 1 or config.overlap
+        asynchronous = (config.num_envs > 1 or config.overlap) and not config.collectors
         self.envs = make_vector_env(config.env_id, config.effective_heuristics, config.num_envs, asynchronous)
         self.eval_env = None
         self.record_env = None
+        self.pool: CollectorPool | None = None
         try:
+            if config.collectors:  # forked before the learner's networks exist
+                self.pool = CollectorPool(config, config.collectors)
             self._build(_state)
         except BaseException:
             self.close()
@@ -272,6 +276,9 @@ class Trainer:
 
     def close(self) -> None:
         self.envs.close()
+        if self.pool is not None:
+            self.pool.close()
+            self.pool = None
         if self.eval_env is not None:
             self.eval_env.close()
             self.eval_env = None
@@ -284,6 +291,8 @@ class Trainer:
 
     def _run_segment(self, boundary: int, bar, writer) -> dict[str, Any]:
         """Collect (and learn) until ``env_steps >= boundary``; returns segment statistics."""
+        if self.pool is not None:
+            return self._run_segment_collectors(boundary, bar, writer)
         cfg, c, agent, n = self.config, self.counters, self.agent, self.config.num_envs
         use_m, skills = uses_heuristics(cfg.algo), (cfg.skills if uses_skills(cfg.algo) else 0)
         obs, _ = self.envs.reset(seed=self._segment_seed())
@@ -348,19 +357,63 @@ class Trainer:
                     rets, succ = zip(*self.recent, strict=True)
                     bar.set_postfix(ret=f"{np.mean(rets):.1f}", succ=f"{_nanmean(succ):.2f}", refresh=False)
         n_updates += self._updates(pending, sums)  # overlap: the last step's updates (no step left to hide them)
-        means = {}
-        if sums:
-            keys = list(sums)
-            values = (torch.stack([sums[k].float() for k in keys]) / n_updates).cpu().tolist()
-            means = dict(zip(keys, values, strict=True))
-        return {
-            "means": means,
-            "steps": steps,
-            "updates": n_updates,
-            "m_total": m_total,
-            "returns": returns,
-            "successes": successes,
-        }
+        return _segment_stats(sums, n_updates, steps, m_total, returns, successes)
+
+    def _run_segment_collectors(self, boundary: int, bar, writer) -> dict[str, Any]:
+        """:meth:`_run_segment` with collector processes: round r's chunks are collected with the weights held
+        before the updates owed for round r − 1, which the learner does while the collectors step."""
+        cfg, c, pool = self.config, self.counters, self.pool
+        assert pool is not None
+        w = pool.size
+        seeds = np.random.SeedSequence([cfg.seed, c["segment"], 1]).generate_state(w)
+        pool.reset([int(x) for x in seeds])
+        sums: dict[str, torch.Tensor] = {}
+        n_updates = steps = m_total = 0
+        returns, successes = [], []
+        last_check = time.perf_counter()
+
+        def request() -> int:
+            per = min(cfg.collect_chunk, -(-(boundary - c["env_steps"]) // w))
+            n_random = int(np.clip(-(-(cfg.learning_starts - c["env_steps"]) // w), 0, per))
+            pool.send(per, n_random, actor_weights(self.agent))
+            return per
+
+        per = request()
+        while True:
+            chunks = pool.receive()
+            before = c["env_steps"]
+            for chunk in chunks:
+                self.agent.update_obs_stats(chunk["s"], chunk["z"])
+                self.buffer.add(**{k: chunk[k] for k in FIELDS})
+                m_total += int(chunk["m"].sum())
+                for j, ep_return, success in chunk["episodes"]:
+                    returns.append(ep_return)
+                    successes.append(success)
+                    self.recent.append((ep_return, success))
+                    c["episodes"] += 1
+                    if writer is not None:
+                        writer.add_scalar("charts/episodic_return", ep_return, before + w * (j + 1))
+            c["env_steps"] += w * per
+            steps += w * per
+            bar.update(w * per)
+            # As in sequential collection: utd updates owed per env step counted from env_steps = learning_starts.
+            self.owed_updates += cfg.utd * max(0, c["env_steps"] - max(before, cfg.learning_starts - 1))
+            pending = int(self.owed_updates)
+            self.owed_updates -= pending
+            done = c["env_steps"] >= boundary
+            if not done:
+                per = request()  # the collectors step while the learner does this round's updates
+            n_updates += self._updates(pending, sums)
+            now = time.perf_counter()
+            if now - last_check > 2.0:
+                last_check = now
+                self._check_finite()
+                if self.recent:
+                    rets, succ = zip(*self.recent, strict=True)
+                    bar.set_postfix(ret=f"{np.mean(rets):.1f}", succ=f"{_nanmean(succ):.2f}", refresh=False)
+            if done:
+                break
+        return _segment_stats(sums, n_updates, steps, m_total, returns, successes)
 
     def _updates(self, k: int, sums: dict[str, torch.Tensor]) -> int:
         """``k`` gradient steps; their diagnostics are added into ``sums``. Returns ``k``."""
@@ -436,6 +489,23 @@ class Trainer:
             if key not in ("w_s", "w_z"):
                 row[key] = seg["means"].get(key, math.nan)
         return row
+
+
+def _segment_stats(sums, n_updates, steps, m_total, returns, successes) -> dict[str, Any]:
+    """A segment's statistics: the mean of each update diagnostic (one host sync), step and episode tallies."""
+    means = {}
+    if sums:
+        keys = list(sums)
+        values = (torch.stack([sums[k].float() for k in keys]) / n_updates).cpu().tolist()
+        means = dict(zip(keys, values, strict=True))
+    return {
+        "means": means,
+        "steps": steps,
+        "updates": n_updates,
+        "m_total": m_total,
+        "returns": returns,
+        "successes": successes,
+    }
 
 
 def _record_path(folder: Path, env_steps: int, suffix: str, keep: int) -> Path:

@@ -50,6 +50,15 @@ class CountEnv(gym.Env):
         return self._obs(), reward, terminated, False, {"is_success": terminated}
 
 
+class BrokenEnv(CountEnv):
+    """CountEnv whose 30th step raises (a bug in an env, seen from a collector process)."""
+
+    def step(self, action):
+        if self.total_steps >= 29:
+            raise RuntimeError("BrokenEnv: step 30 failed")
+        return super().step(action)
+
+
 class TargetEnv(gym.Env):
     """s = (x, target) on a line; a moves x by 0.25·a; r = −|x − target|. Learnable in about a thousand steps."""
 
@@ -73,6 +82,7 @@ class TargetEnv(gym.Env):
 
 gym.register("ebeac_test/Target-v0", entry_point=TargetEnv, max_episode_steps=10)
 gym.register("ebeac_test/Count-v0", entry_point=CountEnv, max_episode_steps=6)
+gym.register("ebeac_test/Broken-v0", entry_point=lambda **kw: BrokenEnv(**kw), max_episode_steps=6)
 gym.register("ebeac_test/NanReward-v0", entry_point=lambda **kw: CountEnv(nan_after=120, **kw), max_episode_steps=6)
 
 FAKE_HEURISTICS = {"norm": 1, "first": 1, "sign": 1, "gap": 1}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 
+import numpy as np
 import pytest
 import torch
 
@@ -117,6 +118,8 @@ def _error_line(capsys) -> str:
         (["--algo", "ebeac", "--heuristics", ""], "non-empty --heuristics"),
         (["--total-steps", "abc"], "invalid int value"),
         (["--matmul-precision", "low"], "valid: highest, high, medium"),
+        (["--collectors", "2", "--num-envs", "2"], "replaces num_envs > 1 and overlap"),
+        (["--collectors", "-1"], "need collectors >= 0"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(fake_heuristics, tmp_path, capsys, flags, needle):
@@ -185,6 +188,54 @@ def test_metrics_csv_is_rectangular(fake_heuristics, tmp_path):
     assert len({len(r) for r in rows}) == 1 and len(rows) == 3  # header + steps 100, 150
     first = dict(zip(rows[0], rows[1], strict=True))
     assert first["q_loss_pi_s"] == "nan" and first["updates"] == "0"  # no update before learning_starts
+
+
+def test_collectors_keep_the_update_count_and_stay_exact(fake_heuristics, tiny, tmp_path):
+    """--collectors 2 --collect-chunk 10: the same number of updates as sequential collection, each seeing a
+    buffer of whole rounds (2 × 10 rows), done while the next round is collected with the weights from before
+    them; the buffer holds two interleaved streams of valid transitions; deterministic and exactly resumable."""
+
+    def schedule(config):
+        trainer = Trainer(config)
+        sizes: list[int] = []
+        trainer.on_update = lambda i, info: sizes.append(len(trainer.buffer))
+        buffer = trainer.buffer
+        trainer.train()
+        return sizes, buffer
+
+    seq_sizes, _ = schedule(tiny(algo="ebeac", total_steps=200, eval_episodes=0))
+    sizes, buffer = schedule(tiny(algo="ebeac", total_steps=200, eval_episodes=0, collectors=2, collect_chunk=10))
+    assert len(sizes) == len(seq_sizes) == 151  # updates from env step 50 (learning_starts) to 200
+    assert sizes == sorted(sizes) and {size % 20 for size in sizes} == {0}  # only whole rounds are visible
+    assert sizes[0] == 60 and sizes[-1] == 200  # the round that crossed step 50 is the first one learned from
+    # Round r holds collector 0's 10 steps, then collector 1's: within each, s' of a step is s of the next one
+    # unless that step ended an episode (CountEnv: 6 steps, or terminated at t = 4).
+    s, next_s, term = buffer.column("s"), buffer.column("next_s"), buffer.column("terminated")
+    streams = [np.concatenate([np.arange(r * 20 + w * 10, r * 20 + w * 10 + 10) for r in range(10)]) for w in (0, 1)]
+    for rows in streams:
+        for a, b in zip(rows[:-1], rows[1:], strict=True):
+            t_next = round(float(next_s[a, 0]) * 10)
+            if term[a] == 0 and t_next < 6 and b % 100 != 0:  # not an episode end, nor a segment boundary
+                np.testing.assert_array_equal(next_s[a], s[b])
+    assert not np.array_equal(s[streams[0][:10]], s[streams[1][:10]])  # two different episodes
+    flags = ["--algo", "ebeac-diayn", "--eval-every", "60", "--collectors", "2", "--collect-chunk", "7"]
+    rc, full = _train(tmp_path, *flags, "--total-steps", "180", name="full")
+    assert rc == 0
+    rc, again = _train(tmp_path, *flags, "--total-steps", "180", name="again")
+    assert rc == 0
+    rc, part = _train(tmp_path, *flags, "--total-steps", "120", name="part")
+    assert rc == 0 and cli.main(["--resume", part, "--total-steps", "180", "--no-progress"]) == 0
+    assert _rows(full) == _rows(again) == _rows(part)
+    assert [int(r["env_steps"]) for r in _rows(full)] == [60, 120, 180]
+    _, seq = _train(tmp_path, "--algo", "ebeac-diayn", "--eval-every", "60", "--total-steps", "180", name="seq")
+    assert _rows(full) != _rows(seq)
+
+
+def test_a_failing_collector_is_reported(fake_heuristics, tiny):
+    from ebeac.collect import CollectorError
+
+    with pytest.raises(CollectorError, match="collector 0 failed"):
+        Trainer(tiny(algo="sac", env_id="ebeac_test/Broken-v0", collectors=1)).train()
 
 
 def test_overlap_acts_one_update_behind_and_stays_exact(fake_heuristics, tiny, tmp_path):

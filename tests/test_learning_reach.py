@@ -1,4 +1,5 @@
-"""Small learning tests (slow; CI runs them): SAC and EBE-AC learn drake_env/Reach-v0 to >= 90% success."""
+"""Small learning tests (slow; CI runs them): SAC and EBE-AC learn drake_env/Reach-v0 to >= 90% success, and so
+does EBE-AC collecting with two collector processes (``--collectors 2``: a lagged behaviour policy)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ from ebeac.train import Trainer
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("algo", ["sac", "ebeac"])
-def test_reach_is_learned(algo, tmp_path):
+@pytest.mark.parametrize("algo,collectors", [("sac", 0), ("ebeac", 0), ("ebeac", 2)])
+def test_reach_is_learned(algo, collectors, tmp_path):
     cfg = TrainConfig(
         algo=algo,
         env_id="drake_env/Reach-v0",
@@ -20,10 +21,11 @@ def test_reach_is_learned(algo, tmp_path):
         eval_every=2000,
         eval_episodes=10,
         init_temperature=0.1,
+        collectors=collectors,
         replays=False,
         tensorboard=False,
         progress=False,
-        run_dir=str(tmp_path / algo),
+        run_dir=str(tmp_path / f"{algo}-{collectors}"),
     )
     row = Trainer(cfg).train()
     assert row["env_steps"] == 4000

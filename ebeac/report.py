@@ -10,7 +10,9 @@ interquartile mean with 95% percentile-bootstrap bands (:mod:`ebeac.stats`).
   w_z − w_s against episodes) and ``curves.csv``.
 * ``ebeac-report RUNS... --out DIR`` writes ``table.md`` and ``table.csv``: per group, the final success
   (IQM, 95% CI), the final return, and the episodes to reach Range 2 (evaluation return > 0: the cube is
-  grasped) and Range 3 (return > 100: the cube reaches the target), the paper's reward ranges.
+  grasped) and Range 3 (return > 100: the cube reaches the target), the paper's reward ranges. When the runs
+  hold the paper's algorithms it also writes ``claims.md``/``claims.csv``: the paper's three claims tested
+  pairwise (:func:`claim_rows`).
 
 Curves are linearly interpolated onto a common episode grid that every run of the group covers.
 """
@@ -27,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ebeac.stats import bootstrap_ci, iqm
+from ebeac.stats import bootstrap_ci, iqm, permutation_p_value, probability_of_improvement, two_sample_bootstrap_ci
 
 RANGE2_RETURN = 0.0
 RANGE3_RETURN = 100.0
@@ -143,6 +145,139 @@ def table_rows(groups) -> list[dict]:
             row["pi_z_final_return_iqm_ci95"] = row["pi_z_episodes_to_range2"] = "-"
         rows.append(row)
     return rows
+
+
+DEFAULT_HEURISTICS = "distance,alignment,grasp"
+PAPER_ALGOS = ("SAC", "DIAYN", "EBE-AC(0.1)", "EBE-AC(0.2)+DIAYN")
+SIGNIFICANCE = 0.05
+
+
+def _per_run(runs: list[dict], metric: str) -> np.ndarray:
+    """One value per run, oriented so that larger is better: ``-episodes`` to Range 2/3 (``-inf``: never
+    reached, i.e. later than any run that did), the final success, or the mean success over all evaluations."""
+    if metric in ("range2", "range3"):
+        threshold = RANGE2_RETURN if metric == "range2" else RANGE3_RETURN
+        eps = np.array([episodes_to_reach(r, threshold) for r in runs])
+        return np.where(np.isfinite(eps), -eps, -np.inf)
+    key = {"final_success": HEADLINE_SUCCESS, "mean_success": HEADLINE_SUCCESS}[metric]
+    values = [r["metrics"].get(key, np.array([math.nan])) for r in runs]
+    return np.array([v[-1] if metric == "final_success" else np.nanmean(v) for v in values], float)
+
+
+METRIC_TEXT = {
+    "range2": "episodes to Range 2 (fewer is better)",
+    "range3": "episodes to Range 3 (fewer is better)",
+    "final_success": "final success",
+    "mean_success": "mean success over all evaluations",
+}
+
+
+def _summary(values: np.ndarray, metric: str) -> str:
+    if metric in ("range2", "range3"):
+        reached = values[np.isfinite(values)]
+        text = f"{iqm(-reached):.0f}" if reached.size else "never"
+        return f"{text} ({reached.size}/{values.size} reached)"
+    return f"{iqm(values):.2f}"
+
+
+def compare(a_runs: list[dict], b_runs: list[dict], metric: str) -> dict:
+    """A against B on ``metric``: each side's IQM, P(A better than B) with a 95% two-sample bootstrap CI, and the
+    one-sided permutation p-value of "A better" (:func:`ebeac.stats.permutation_p_value`)."""
+    a, b = _per_run(a_runs, metric), _per_run(b_runs, metric)
+    lo, hi = two_sample_bootstrap_ci(a, b, probability_of_improvement)
+    return {
+        "metric": METRIC_TEXT[metric],
+        "a_value": _summary(a, metric),
+        "b_value": _summary(b, metric),
+        "p_a_better_ci95": f"{probability_of_improvement(a, b):.2f} [{lo:.2f}, {hi:.2f}]",
+        "p_value_a_better": round(permutation_p_value(a, b), 3),
+        "p_value_b_better": round(permutation_p_value(b, a), 3),
+    }
+
+
+def _verdict(rows: list[dict], contradicted: bool = False) -> str:
+    if contradicted or any(r["p_value_b_better"] <= SIGNIFICANCE for r in rows):
+        return "contradicted"
+    if rows and all(r["p_value_a_better"] <= SIGNIFICANCE for r in rows):
+        return "supported"
+    return "not established"
+
+
+def claim_rows(groups) -> tuple[list[dict], list[dict]]:
+    """The paper's claims, tested on the headline policy of the groups labelled as in :data:`PAPER_ALGOS` (with
+    the default heuristic set for EBE-AC). Returns (comparison rows, one verdict row per claim).
+
+    Rule (fixed before the runs): a comparison "A better than B" counts when its one-sided permutation p-value
+    is ≤ 0.05 (with 3 seeds against 3 that needs every A run better than every B run). A claim is *supported*
+    when all its comparisons count, *contradicted* when one counts the other way (or, for claim 2, when a SAC
+    run reaches Range 3), and *not established* otherwise.
+    """
+    by_label = {}
+    for (label, hset), runs in groups.items():
+        if hset in ("-", DEFAULT_HEURISTICS) and label in PAPER_ALGOS:
+            by_label[label] = runs
+    sac, ebeac, combo, others = "SAC", "EBE-AC(0.1)", "EBE-AC(0.2)+DIAYN", []
+    rows, verdicts = [], []
+
+    def add(claim: str, a: str, b: str, metric: str) -> dict | None:
+        if a not in by_label or b not in by_label:
+            return None
+        row = {"claim": claim, "a": a, "b": b, **compare(by_label[a], by_label[b], metric)}
+        rows.append(row)
+        return row
+
+    text1 = "1. EBE-AC reaches Range 2 faster than SAC and DIAYN"
+    c1 = [add(text1, a, b, "range2") for a in (ebeac, combo) for b in (sac, "DIAYN")]
+    c1 = [r for r in c1 if r is not None]
+    if c1:
+        verdicts.append({"claim": text1, "verdict": _verdict(c1), "comparisons": len(c1)})
+    text2 = "2. SAC stalls in Range 2 (reaches it, never Range 3)"
+    if sac in by_label:
+        c2 = [r for r in (add(text2, ebeac, sac, "range3"), add(text2, ebeac, sac, "final_success")) if r]
+        sac_r2 = _per_run(by_label[sac], "range2")
+        sac_r3 = _per_run(by_label[sac], "range3")
+        stalls = bool(np.isfinite(sac_r2).all()) and not np.isfinite(sac_r3).any()
+        verdict = _verdict(c2, contradicted=bool(np.isfinite(sac_r3).any())) if stalls or c2 else "not established"
+        if not stalls and verdict == "supported":
+            verdict = "not established"
+        verdicts.append({
+            "claim": text2,
+            "verdict": verdict,
+            "comparisons": len(c2),
+            "detail": f"SAC reached Range 2 in {int(np.isfinite(sac_r2).sum())}/{sac_r2.size} seeds, "
+            f"Range 3 in {int(np.isfinite(sac_r3).sum())}/{sac_r3.size}",
+        })  # fmt: skip
+    text3 = "3. EBE-AC(0.2)+DIAYN does best"
+    if combo in by_label:
+        others = [label for label in PAPER_ALGOS if label != combo and label in by_label]
+        c3 = [add(text3, combo, b, metric) for b in others for metric in ("final_success", "mean_success")]
+        c3 = [r for r in c3 if r is not None]
+        if c3:
+            verdicts.append({"claim": text3, "verdict": _verdict(c3), "comparisons": len(c3)})
+    return rows, verdicts
+
+
+def write_claims(groups, out: Path) -> str:
+    rows, verdicts = claim_rows(groups)
+    if not rows:
+        return ""
+    _write_rows(rows, out, "claims")
+    keys = list(rows[0])
+    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    lines += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
+    lines += ["", "| claim | verdict | comparisons | detail |", "|---|---|---|---|"]
+    lines += [f"| {v['claim']} | **{v['verdict']}** | {v['comparisons']} | {v.get('detail', '')} |" for v in verdicts]
+    md = "\n".join(lines) + "\n"
+    (out / "claims.md").write_text(md)
+    return md
+
+
+def _write_rows(rows: list[dict], out: Path, name: str) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / f"{name}.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 def write_table(rows: list[dict], out: Path) -> str:
@@ -261,4 +396,10 @@ def plot_main(argv: list[str] | None = None) -> int:
 
 
 def report_main(argv: list[str] | None = None) -> int:
-    return _main(argv, "ebeac-report", lambda groups, out: print(write_table(table_rows(groups), out), end=""))
+    def action(groups, out):
+        print(write_table(table_rows(groups), out), end="")
+        claims = write_claims(groups, out)
+        if claims:
+            print("\n" + claims, end="")
+
+    return _main(argv, "ebeac-report", action)

@@ -36,3 +36,47 @@ def bootstrap_ci(values, statistic=iqm, confidence: float = 0.95, n_boot: int = 
     stats = np.stack([statistic(x[i], axis=0) for i in idx])
     alpha = (1.0 - confidence) / 2.0
     return np.quantile(stats, alpha, axis=0), np.quantile(stats, 1.0 - alpha, axis=0)
+
+
+def probability_of_improvement(x, y) -> float:
+    """P(X > Y) + ½ P(X = Y) for one run X of ``x`` and one run Y of ``y`` drawn at random (Agarwal et al. 2021):
+    the Mann–Whitney U statistic over ``len(x) · len(y)``. ``±inf`` are allowed (a censored "never")."""
+    x, y = np.asarray(x, dtype=float)[:, None], np.asarray(y, dtype=float)[None, :]
+    if x.size == 0 or y.size == 0:
+        raise ValueError("probability_of_improvement needs at least one value on each side")
+    return float(((x > y) + 0.5 * (x == y)).mean())
+
+
+def two_sample_bootstrap_ci(x, y, statistic, confidence: float = 0.95, n_boot: int = 2000, seed: int = 0) -> tuple:
+    """Percentile-bootstrap CI of ``statistic(x, y)``, resampling the runs of ``x`` and of ``y`` independently."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    rng = np.random.default_rng(seed)
+    stats = [statistic(x[rng.integers(0, x.size, x.size)], y[rng.integers(0, y.size, y.size)]) for _ in range(n_boot)]
+    alpha = (1.0 - confidence) / 2.0
+    return float(np.quantile(stats, alpha)), float(np.quantile(stats, 1.0 - alpha))
+
+
+def permutation_p_value(x, y, n_max: int = 200_000, seed: int = 0) -> float:
+    """One-sided p-value of "X tends to be larger than Y": the fraction of relabellings of the pooled runs whose
+    Mann–Whitney U is at least the observed one (exact over all relabellings when there are at most ``n_max``,
+    else ``n_max`` random ones). With 3 runs against 3 the smallest possible value is 1/20 = 0.05."""
+    import itertools
+    import math
+
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    pooled, n = np.concatenate([x, y]), x.size
+    wins = (pooled[:, None] > pooled[None, :]) + 0.5 * (pooled[:, None] == pooled[None, :])  # wins[i, j]: i beats j
+
+    def u(idx: np.ndarray) -> float:
+        mask = np.zeros(pooled.size, bool)
+        mask[idx] = True
+        return float(wins[np.ix_(mask, ~mask)].sum())
+
+    observed = u(np.arange(n)) - 1e-9
+    if math.comb(pooled.size, n) <= n_max:
+        splits = (np.array(c) for c in itertools.combinations(range(pooled.size), n))
+        values = [u(c) for c in splits]
+    else:
+        rng = np.random.default_rng(seed)
+        values = [u(rng.permutation(pooled.size)[:n]) for _ in range(n_max)]
+    return float(np.mean(np.asarray(values) >= observed))

@@ -37,3 +37,44 @@ def test_bootstrap_ci_covers_the_true_mean_about_95_percent_of_the_time():
         lo, hi = bootstrap_ci(x, statistic=mean, n_boot=500, seed=k)
         hits += lo <= 0.0 <= hi
     assert 0.88 <= hits / 200 <= 0.99
+
+
+def test_probability_of_improvement_is_the_normalised_mann_whitney_u():
+    from scipy.stats import mannwhitneyu
+
+    from ebeac.stats import probability_of_improvement
+
+    rng = np.random.default_rng(3)
+    x, y = rng.normal(0.5, 1.0, 7), np.round(rng.normal(0.0, 1.0, 5), 1)
+    y[0] = x[0]  # a tie counts one half
+    u = mannwhitneyu(x, y, alternative="greater").statistic
+    assert_allclose(probability_of_improvement(x, y), u / (x.size * y.size))
+    assert probability_of_improvement([np.inf, 3.0], [np.inf, 1.0]) == 2.5 / 4  # "never" (inf) ties with itself
+
+
+def test_permutation_p_value_matches_scipys_exact_mann_whitney_test():
+    from scipy.stats import mannwhitneyu
+
+    from ebeac.stats import permutation_p_value
+
+    rng = np.random.default_rng(4)
+    for nx, ny, shift in ((3, 3, 5.0), (4, 5, 0.7), (6, 6, 0.0)):
+        x, y = rng.normal(shift, 1.0, nx), rng.normal(0.0, 1.0, ny)
+        exact = mannwhitneyu(x, y, alternative="greater", method="exact").pvalue
+        assert_allclose(permutation_p_value(x, y), exact, rtol=1e-9)
+    assert_allclose(permutation_p_value([5, 6, 7], [1, 2, 3]), 1 / 20)  # the floor with 3 seeds against 3
+    # Monte-Carlo relabellings approach the exact value when the exact count is over n_max.
+    x, y = rng.normal(0.8, 1.0, 10), rng.normal(0.0, 1.0, 10)
+    exact = mannwhitneyu(x, y, alternative="greater", method="exact").pvalue
+    assert abs(permutation_p_value(x, y, n_max=20_000) - exact) < 0.01
+
+
+def test_two_sample_bootstrap_ci_of_a_mean_difference_matches_the_normal_interval():
+    from ebeac.stats import two_sample_bootstrap_ci
+
+    rng = np.random.default_rng(5)
+    x, y = rng.normal(2.0, 1.0, 300), rng.normal(0.0, 2.0, 200)
+    lo, hi = two_sample_bootstrap_ci(x, y, lambda a, b: a.mean() - b.mean(), n_boot=3000)
+    half = 1.96 * np.sqrt(x.var(ddof=1) / x.size + y.var(ddof=1) / y.size)
+    diff = x.mean() - y.mean()
+    assert_allclose([lo, hi], [diff - half, diff + half], atol=0.1 * half)

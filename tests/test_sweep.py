@@ -141,10 +141,10 @@ def test_ablation_grid_and_dry_run(tmp_path, capsys):
     assert f"0 of {3 * (1 + 2 * n_sets)} trials finished" in out
 
 
-def _fake_run(root, name, algo, returns, successes, episodes):
+def _fake_run(root, name, algo, returns, successes, episodes, epsilon=0.1, heuristics="distance"):
     d = root / name
     d.mkdir(parents=True)
-    (d / "config.json").write_text(json.dumps({"algo": algo, "epsilon": 0.1, "heuristics": "distance"}))
+    (d / "config.json").write_text(json.dumps({"algo": algo, "epsilon": epsilon, "heuristics": heuristics}))
     with open(d / "metrics.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["env_steps", "episodes", "eval_headline_return", "eval_headline_success", "w_s", "w_z"])
@@ -166,6 +166,37 @@ def test_report_numbers_are_the_iqm_of_the_seeds(tmp_path, capsys):
     assert row["episodes_to_range2_iqm_ci95"].startswith(f"{iqm(np.array([20.0, 21, 22, 23, 24])):.0f} [")
     run = {"metrics": {"episodes": np.array([10.0, 20, 30]), "eval_headline_return": np.array([-1.0, -0.5, -0.1])}}
     assert np.isnan(episodes_to_reach(run, 0.0))
+
+
+def test_report_tests_the_papers_claims_seed_against_seed(tmp_path, capsys):
+    """claims.md: every EBE-AC run reaches Range 2 before every SAC and DIAYN run -> claim 1 supported (p = 1/20
+    with 3 seeds against 3); SAC holds the cube but never reaches Range 3 while EBE-AC does -> claim 2
+    supported; EBE-AC(0.2)+DIAYN ties with EBE-AC(0.1) -> claim 3 not established. Then one SAC run reaching
+    Range 3 contradicts claim 2."""
+    h = "distance,alignment,grasp"
+    for k in range(3):
+        _fake_run(tmp_path, f"sac-s{k}", "sac", [-5.0, -1.0, 20.0, 50.0], [0, 0, 0.1, 0.2], [10, 20, 30 + k, 40])
+        _fake_run(tmp_path, f"diayn-s{k}", "diayn", [-9.0, -8.0, -7.0, -6.0], [0, 0, 0, 0], [10, 20, 30, 40])
+        _fake_run(tmp_path, f"ebeac-s{k}", "ebeac", [5.0, 60.0, 120.0, 130.0], [0, 0.3, 0.9, 0.9], [10 + k, 20, 30, 40],
+                  heuristics=h)  # fmt: skip
+        _fake_run(tmp_path, f"combo-s{k}", "ebeac-diayn", [1.0, 50.0, 110.0, 130.0], [0, 0.4, 0.9, 0.9],
+                  [10 + k, 20, 30, 40], epsilon=0.2, heuristics=h)  # fmt: skip
+    out = tmp_path / "out"
+    assert report_main([str(tmp_path), "--out", str(out)]) == 0
+    with open(out / "claims.csv") as f:
+        rows = list(csv.DictReader(f))
+    first = [r for r in rows if r["claim"].startswith("1.")]
+    assert len(first) == 4 and all(float(r["p_value_a_better"]) == 0.05 for r in first)
+    assert first[0]["a"] == "EBE-AC(0.1)" and first[0]["b"] == "SAC" and first[0]["p_a_better_ci95"].startswith("1.00")
+    claims = (out / "claims.md").read_text()
+    assert "| 1. EBE-AC reaches Range 2 faster than SAC and DIAYN | **supported** |" in claims
+    assert "| 2. SAC stalls in Range 2 (reaches it, never Range 3) | **supported** |" in claims
+    assert "| 3. EBE-AC(0.2)+DIAYN does best | **not established** |" in claims
+    assert "SAC reached Range 2 in 3/3 seeds, Range 3 in 0/3" in claims
+    _fake_run(tmp_path, "sac-s3", "sac", [-5.0, -1.0, 20.0, 105.0], [0, 0, 0.1, 0.9], [10, 20, 30, 40])
+    assert report_main([str(tmp_path), "--out", str(out)]) == 0
+    claims = (out / "claims.md").read_text()
+    assert "| 2. SAC stalls in Range 2 (reaches it, never Range 3) | **contradicted** |" in claims
 
 
 def test_report_on_nothing_exits_2(tmp_path, capsys):

@@ -1,6 +1,6 @@
 """Gradient updates per second of our SAC and EBE-AC learners against Stable-Baselines3's SAC, in one run.
 
-    python benchmarks/learner_throughput.py [--threads 1,2] [--updates 300] [--rounds 3] [--set compile=true]
+    python benchmarks/learner_throughput.py [--threads 1,2] [--updates 300] [--rounds 3] [--precision highest,medium]
 
 Sizes are Pick-and-Lift's (s: 39, z: 15 for ``distance,alignment,grasp``, a: 4) at the default network sizes
 (hidden 256, depth 2, batch 256). Each learner gets a replay buffer filled with ``--rows`` random transitions and

@@ -61,7 +61,42 @@ def load_run(run_dir: Path) -> dict:
             except (TypeError, ValueError):
                 values.append(math.nan)
         columns[key] = np.asarray(values)
-    return {"dir": run_dir, "config": config, "metrics": columns}
+    return {"dir": run_dir, "config": config, "metrics": columns, "train": training_returns(run_dir)}
+
+
+TRAIN_WINDOW = 20
+"""Episodes in the moving average of training returns that decides Range 2/3 on the training curve (Choice: the
+paper plots smoothed training episode rewards without saying how; 20 episodes = 2,000 Pick-and-Lift steps)."""
+EPISODES_FILE = "episodes.csv"
+
+
+def training_returns(run_dir: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(env_steps, return)`` of every training episode in order: from ``episodes.csv`` (written by
+    ``--save-trials``) or else the run's TensorBoard events (``charts/episodic_return``); None if neither."""
+    path = run_dir / EPISODES_FILE
+    if path.is_file():
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        return data[:, 0], data[:, 1]
+    if not any(run_dir.glob("events.out.tfevents*")):
+        return None
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(run_dir), size_guidance={"scalars": 0})
+    events.Reload()
+    if "charts/episodic_return" not in events.Tags().get("scalars", []):
+        return None
+    scalars = sorted(events.Scalars("charts/episodic_return"), key=lambda e: e.step)
+    return np.array([e.step for e in scalars], float), np.array([e.value for e in scalars], float)
+
+
+def episodes_to_reach_training(returns: np.ndarray, threshold: float, window: int = TRAIN_WINDOW) -> float:
+    """The first episode count k >= ``window`` at which the mean return of episodes k − window + 1 .. k exceeds
+    ``threshold`` (nan: never)."""
+    if returns.size < window:
+        return math.nan
+    means = np.convolve(returns, np.ones(window) / window, mode="valid")  # means[i]: episodes i+1 .. i+window
+    hits = np.flatnonzero(means > threshold)
+    return float(hits[0] + window) if hits.size else math.nan
 
 
 def algo_label(config: dict) -> str:
@@ -94,6 +129,19 @@ def curves(runs: list[dict], key: str, n_points: int = 40) -> tuple[np.ndarray, 
         ok = np.isfinite(y)
         values.append(np.interp(grid, x[ok], y[ok]))
     return grid, np.stack(values)
+
+
+def training_curves(runs: list[dict], n_points: int = 60) -> tuple[np.ndarray, np.ndarray]:
+    """``(grid, values (n_runs, P))``: the :data:`TRAIN_WINDOW`-episode mean training return against episodes,
+    over the episodes every run with training returns covers."""
+    series = [r["train"][1] for r in runs if r["train"] is not None and r["train"][1].size >= TRAIN_WINDOW]
+    if not series:
+        return np.zeros(0), np.zeros((0, 0))
+    top = min(s.size for s in series)
+    grid = np.unique(np.linspace(TRAIN_WINDOW, top, n_points).round().astype(int))
+    kernel = np.ones(TRAIN_WINDOW) / TRAIN_WINDOW
+    values = np.stack([np.convolve(s[:top], kernel, mode="valid")[grid - TRAIN_WINDOW] for s in series])
+    return grid.astype(float), values
 
 
 def episodes_to_reach(run: dict, threshold: float, key: str = HEADLINE_RETURN) -> float:
@@ -133,6 +181,14 @@ def table_rows(groups) -> list[dict]:
             reached = int(np.isfinite(eps).sum())
             row[f"episodes_to_{name}_iqm_ci95"] = _fmt_ci(eps, 0) if reached else "not reached"
             row[f"{name}_reached"] = f"{reached}/{len(runs)}"
+        if all(r["train"] is not None for r in runs):
+            for name, threshold in (("range2", RANGE2_RETURN), ("range3", RANGE3_RETURN)):
+                eps = np.array([episodes_to_reach_training(r["train"][1], threshold) for r in runs])
+                reached = int(np.isfinite(eps).sum())
+                text = _fmt_ci(eps, 0) if reached else "not reached"
+                row[f"train_episodes_to_{name}"] = f"{text} ({reached}/{len(runs)})"
+        else:
+            row["train_episodes_to_range2"] = row["train_episodes_to_range3"] = "-"
         # π_z, EBE-AC's heuristic policy, is evaluated too: its figures sit beside the headline (π_s) ones.
         if all(PI_Z_RETURN in r["metrics"] for r in runs):
             final_z = np.array([r["metrics"][PI_Z_RETURN][-1] for r in runs], float)
@@ -155,9 +211,12 @@ SIGNIFICANCE = 0.05
 def _per_run(runs: list[dict], metric: str) -> np.ndarray:
     """One value per run, oriented so that larger is better: ``-episodes`` to Range 2/3 (``-inf``: never
     reached, i.e. later than any run that did), the final success, or the mean success over all evaluations."""
-    if metric in ("range2", "range3"):
-        threshold = RANGE2_RETURN if metric == "range2" else RANGE3_RETURN
-        eps = np.array([episodes_to_reach(r, threshold) for r in runs])
+    if metric in ("range2", "range3", "range2_train", "range3_train"):
+        threshold = RANGE2_RETURN if metric.startswith("range2") else RANGE3_RETURN
+        if metric.endswith("_train"):
+            eps = np.array([episodes_to_reach_training(r["train"][1], threshold) for r in runs])
+        else:
+            eps = np.array([episodes_to_reach(r, threshold) for r in runs])
         return np.where(np.isfinite(eps), -eps, -np.inf)
     key = {"final_success": HEADLINE_SUCCESS, "mean_success": HEADLINE_SUCCESS}[metric]
     values = [r["metrics"].get(key, np.array([math.nan])) for r in runs]
@@ -165,15 +224,17 @@ def _per_run(runs: list[dict], metric: str) -> np.ndarray:
 
 
 METRIC_TEXT = {
-    "range2": "episodes to Range 2 (fewer is better)",
-    "range3": "episodes to Range 3 (fewer is better)",
+    "range2": "episodes to Range 2, evaluation (fewer is better)",
+    "range3": "episodes to Range 3, evaluation (fewer is better)",
+    "range2_train": f"episodes to Range 2, training return ({TRAIN_WINDOW}-episode mean; fewer is better)",
+    "range3_train": f"episodes to Range 3, training return ({TRAIN_WINDOW}-episode mean; fewer is better)",
     "final_success": "final success",
     "mean_success": "mean success over all evaluations",
 }
 
 
 def _summary(values: np.ndarray, metric: str) -> str:
-    if metric in ("range2", "range3"):
+    if metric.startswith("range"):
         reached = values[np.isfinite(values)]
         text = f"{iqm(-reached):.0f}" if reached.size else "never"
         return f"{text} ({reached.size}/{values.size} reached)"
@@ -210,7 +271,9 @@ def claim_rows(groups) -> tuple[list[dict], list[dict]]:
     Rule (fixed before the runs): a comparison "A better than B" counts when its one-sided permutation p-value
     is ≤ 0.05 (with 3 seeds against 3 that needs every A run better than every B run). A claim is *supported*
     when all its comparisons count, *contradicted* when one counts the other way (or, for claim 2, when a SAC
-    run reaches Range 3), and *not established* otherwise.
+    run reaches Range 3), and *not established* otherwise. Ranges in claims 1 and 2 are read, like the paper's
+    Figure 2, on the training episode returns (:data:`TRAIN_WINDOW`-episode mean; per-episode resolution) when
+    every run has them, else on the evaluations.
     """
     by_label = {}
     for (label, hset), runs in groups.items():
@@ -226,26 +289,26 @@ def claim_rows(groups) -> tuple[list[dict], list[dict]]:
         rows.append(row)
         return row
 
+    train = all(r["train"] is not None for runs in by_label.values() for r in runs)
+    m2, m3 = ("range2_train", "range3_train") if train else ("range2", "range3")
     text1 = "1. EBE-AC reaches Range 2 faster than SAC and DIAYN"
-    c1 = [add(text1, a, b, "range2") for a in (ebeac, combo) for b in (sac, "DIAYN")]
+    c1 = [add(text1, a, b, m2) for a in (ebeac, combo) for b in (sac, "DIAYN")]
     c1 = [r for r in c1 if r is not None]
     if c1:
         verdicts.append({"claim": text1, "verdict": _verdict(c1), "comparisons": len(c1)})
     text2 = "2. SAC stalls in Range 2 (reaches it, never Range 3)"
     if sac in by_label:
-        c2 = [r for r in (add(text2, ebeac, sac, "range3"), add(text2, ebeac, sac, "final_success")) if r]
-        sac_r2 = _per_run(by_label[sac], "range2")
-        sac_r3 = _per_run(by_label[sac], "range3")
-        stalls = bool(np.isfinite(sac_r2).all()) and not np.isfinite(sac_r3).any()
-        verdict = _verdict(c2, contradicted=bool(np.isfinite(sac_r3).any())) if stalls or c2 else "not established"
-        if not stalls and verdict == "supported":
+        c2 = [r for r in (add(text2, ebeac, sac, m3), add(text2, ebeac, sac, "final_success")) if r]
+        sac_r2, sac_r3 = _per_run(by_label[sac], m2), _per_run(by_label[sac], m3)
+        verdict = _verdict(c2, contradicted=bool(np.isfinite(sac_r3).any()))
+        if verdict == "supported" and not np.isfinite(sac_r2).all():
             verdict = "not established"
         verdicts.append({
             "claim": text2,
             "verdict": verdict,
             "comparisons": len(c2),
             "detail": f"SAC reached Range 2 in {int(np.isfinite(sac_r2).sum())}/{sac_r2.size} seeds, "
-            f"Range 3 in {int(np.isfinite(sac_r3).sum())}/{sac_r3.size}",
+            f"Range 3 in {int(np.isfinite(sac_r3).sum())}/{sac_r3.size} ({'training' if train else 'evaluation'})",
         })  # fmt: skip
     text3 = "3. EBE-AC(0.2)+DIAYN does best"
     if combo in by_label:
@@ -310,17 +373,23 @@ def plot(groups, out: Path) -> list[Path]:
 
     out.mkdir(parents=True, exist_ok=True)
     rows_csv = []
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    with_train = any(r["train"] is not None for runs in groups.values() for r in runs)
+    fig, axes = plt.subplots(1, 3 if with_train else 2, figsize=(18 if with_train else 12, 4.5))
     for (label, hset), runs in groups.items():
         name = label if hset in ("-", "distance,alignment,grasp") else f"{label} [{hset}]"
-        for ax, key in zip(axes, (HEADLINE_RETURN, HEADLINE_SUCCESS), strict=True):
+        if with_train:
+            grid, values = training_curves(runs)
+            if values.size:
+                _band(axes[2], grid, values, name)
+                rows_csv += [(label, hset, "train_return_mean20", g, c) for g, c in zip(grid, iqm(values), strict=True)]
+        for ax, key in zip(axes[:2], (HEADLINE_RETURN, HEADLINE_SUCCESS), strict=True):
             grid, values = curves(runs, key)
             if values.size:
                 _band(ax, grid, values, name)
                 centre = iqm(values, axis=0)
                 rows_csv += [(label, hset, key, g, c) for g, c in zip(grid, centre, strict=True)]
         if label.startswith("EBE-AC"):
-            for ax, key in zip(axes, (PI_Z_RETURN, "eval_pi_z_success"), strict=True):
+            for ax, key in zip(axes[:2], (PI_Z_RETURN, "eval_pi_z_success"), strict=True):
                 grid, values = curves(runs, key)
                 if values.size:
                     _band(ax, grid, values, f"{name} π_z", linestyle="--")
@@ -333,6 +402,14 @@ def plot(groups, out: Path) -> list[Path]:
         title="Episode reward (solid: headline π_s; dashed: EBE-AC's π_z)",
     )
     axes[1].set(xlabel="training episodes", ylabel="evaluation success rate", title="Success rate", ylim=(-0.05, 1.05))
+    if with_train:
+        axes[2].axhline(RANGE2_RETURN, color="grey", lw=0.8, ls="--")
+        axes[2].axhline(RANGE3_RETURN, color="grey", lw=0.8, ls="--")
+        axes[2].set(
+            xlabel="training episodes",
+            ylabel=f"training return, {TRAIN_WINDOW}-episode mean (IQM, 95% CI)",
+            title="Training episode reward (behaviour policy)",
+        )
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     fig2 = out / "fig2.png"
@@ -377,14 +454,47 @@ def _main(argv, prog: str, action) -> int:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", help="run directories, sweep directories, or folders holding them")
     parser.add_argument("--out", default="report", help="output folder (default: report)")
+    parser.add_argument(
+        "--save-trials",
+        action="store_true",
+        help="also copy each run's metrics (config.json, metrics.csv, trial.json, and episodes.csv: every training "
+        "episode's return) to OUT/trials/NAME: small files to commit, from which the report can be made again",
+    )
     args = parser.parse_args(argv)
     try:
         groups = _load(args.runs)
     except (FileNotFoundError, KeyError, ValueError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
+    if args.save_trials:
+        save_trials(groups, Path(args.out) / "trials")
     action(groups, Path(args.out))
     return 0
+
+
+def save_trials(groups, folder: Path) -> None:
+    """Copy every run's small metric files to ``folder/<run name>`` (written via a temporary file, then renamed)."""
+    import os
+
+    for runs in groups.values():
+        for run in runs:
+            src, dst = Path(run["dir"]), folder / Path(run["dir"]).name
+            if src.resolve() == dst.resolve():
+                continue
+            dst.mkdir(parents=True, exist_ok=True)
+            for name in ("config.json", "metrics.csv", "trial.json"):
+                if (src / name).is_file():
+                    tmp = dst / f".{name}.tmp"
+                    tmp.write_bytes((src / name).read_bytes())
+                    os.replace(tmp, dst / name)
+            if run["train"] is not None:
+                steps, returns = run["train"]
+                tmp = dst / f".{EPISODES_FILE}.tmp"
+                with open(tmp, "w", newline="") as f:
+                    writer = csv.writer(f)
+                    writer.writerow(["env_steps", "return"])
+                    writer.writerows((int(s), f"{r:.6g}") for s, r in zip(steps, returns, strict=True))
+                os.replace(tmp, dst / EPISODES_FILE)
 
 
 def plot_main(argv: list[str] | None = None) -> int:

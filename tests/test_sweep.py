@@ -193,10 +193,47 @@ def test_report_tests_the_papers_claims_seed_against_seed(tmp_path, capsys):
     assert "| 2. SAC stalls in Range 2 (reaches it, never Range 3) | **supported** |" in claims
     assert "| 3. EBE-AC(0.2)+DIAYN does best | **not established** |" in claims
     assert "SAC reached Range 2 in 3/3 seeds, Range 3 in 0/3" in claims
+    assert "evaluation (fewer is better)" in claims  # no training returns in these runs: evaluations decide
     _fake_run(tmp_path, "sac-s3", "sac", [-5.0, -1.0, 20.0, 105.0], [0, 0, 0.1, 0.9], [10, 20, 30, 40])
     assert report_main([str(tmp_path), "--out", str(out)]) == 0
     claims = (out / "claims.md").read_text()
     assert "| 2. SAC stalls in Range 2 (reaches it, never Range 3) | **contradicted** |" in claims
+
+
+def test_training_returns_come_from_tensorboard_or_episodes_csv_and_survive_save_trials(tmp_path, capsys):
+    """Range 2/3 on the training curve: the first k at which the mean of episodes k-19..k exceeds the threshold
+    (cross-checked by a plain loop); returns read from TensorBoard events equal the ones written; --save-trials
+    writes episodes.csv and the report made from the saved copies is the same."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    from ebeac.report import TRAIN_WINDOW, episodes_to_reach_training, training_returns
+
+    rng = np.random.default_rng(0)
+    returns = np.concatenate([rng.normal(-20, 5, 60), rng.normal(30, 40, 80)])
+    naive = next(k for k in range(TRAIN_WINDOW, returns.size + 1) if returns[k - TRAIN_WINDOW : k].mean() > 0)
+    assert episodes_to_reach_training(returns, 0.0) == naive
+    assert np.isnan(episodes_to_reach_training(returns, 1e6))
+    assert np.isnan(episodes_to_reach_training(returns[:5], -1e6))  # fewer episodes than the window
+    runs = tmp_path / "runs"
+    for k in range(2):
+        d = _fake_run(runs, f"sac-s{k}", "sac", [-5.0, 20.0], [0.0, 0.1], [70, 140])
+        writer = SummaryWriter(str(d))
+        for i, value in enumerate(returns + k):
+            writer.add_scalar("charts/episodic_return", value, 100 * (i + 1))
+        writer.close()
+    steps, read = training_returns(runs / "sac-s1")
+    np.testing.assert_allclose(read, returns + 1, rtol=1e-6)
+    assert steps[0] == 100 and steps[-1] == 100 * returns.size
+    out = tmp_path / "out"
+    assert report_main([str(runs), "--out", str(out), "--save-trials"]) == 0
+    saved = sorted(p.name for p in (out / "trials" / "sac-s0").iterdir())
+    assert saved == ["config.json", "episodes.csv", "metrics.csv"]
+    again = tmp_path / "again"
+    assert report_main([str(out / "trials"), "--out", str(again)]) == 0
+    assert (out / "table.md").read_text() == (again / "table.md").read_text()
+    with open(again / "table.csv") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["train_episodes_to_range2"].endswith("(2/2)")
 
 
 def test_report_on_nothing_exits_2(tmp_path, capsys):

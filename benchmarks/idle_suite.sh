@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
 # The speed figures of README/RESULTS, measured one after another on an otherwise idle machine.
-#   bash benchmarks/idle_suite.sh            # ~10 minutes here; outputs in results/*_idle.txt (JSON on each last line)
+#   bash benchmarks/idle_suite.sh [NAME ...]   # all (~10 minutes here) or the named ones; outputs in
+#                                              # results/NAME_idle.txt (JSON on each last line)
 set -euo pipefail
+only=("$@")
 cd "$(dirname "$0")/.."
 out=results
 mkdir -p "$out"
 run() {  # name, command...: stdout to results/NAME_idle.txt (written whole, then renamed)
     local name=$1; shift
+    if [ ${#only[@]} -gt 0 ] && [[ ! " ${only[*]} " == *" $name "* ]]; then return 0; fi
     echo "== $name: $*" >&2
     "$@" > "$out/.${name}_idle.txt.tmp"
     mv "$out/.${name}_idle.txt.tmp" "$out/${name}_idle.txt"

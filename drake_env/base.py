@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 import math
 
@@ -334,7 +335,17 @@ class ArmCubeEnv(gym.Env):
         return None
 
     def close(self):
-        self.scene = None
+        scene, self.scene = self.scene, None
+        # Drop every Drake object this env holds (frames and ports keep the whole diagram alive).
+        for name, value in list(vars(self).items()):
+            if type(value).__module__.startswith("pydrake"):
+                delattr(self, name)
+        if scene is not None and scene.meshcat is not None:
+            # Drake destroys a Meshcat only on the thread that made it (else std::terminate). The diagram's pybind
+            # objects hold reference cycles, so free them now, with a collection on this thread, rather than
+            # leave them to a later collection that may run on another thread (Ray's workers run one).
+            del scene
+            gc.collect()
         super().close()
 
 

@@ -52,3 +52,26 @@ def test_blank_page_fails_the_pixel_check(tmp_path):
     html.write_text("<!DOCTYPE html><html><body style='background:#ddd'>nothing</body></html>")
     counts = scene_pixels(screenshot(html, tmp_path / "shot.png", budget_ms=500))
     assert counts["table"] < 100 and counts["cube"] < 30
+
+
+def test_a_closed_recording_env_survives_garbage_collection_on_another_thread():
+    """Drake aborts the process (std::terminate) when a Meshcat is destroyed off the thread that made it. A Ray
+    worker collects garbage on a background thread, so a recording env left to the collector killed sweep
+    trials; ``close()`` now frees the Meshcat on its own thread. Run in a child process: the failure is an abort."""
+    import subprocess
+    import sys
+
+    script = (
+        "import gc, threading\n"
+        "from ebeac.envs import make_env\n"
+        "env = make_env('drake_env/PickAndLift-v0', 'distance', record=True)\n"
+        "env.reset(seed=0)\n"
+        "env.close()\n"
+        "del env\n"
+        "t = threading.Thread(target=gc.collect)\n"
+        "t.start()\n"
+        "t.join()\n"
+        "print('survived')\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and "survived" in done.stdout, done.stderr[-2000:]

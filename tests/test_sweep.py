@@ -269,5 +269,30 @@ def test_sweep_runs_on_an_existing_cluster_given_its_address(tmp_path, capsys):
         rows = list(csv.DictReader(open(sweep_dir / "sac-s0" / "metrics.csv")))
         assert int(float(rows[-1]["env_steps"])) == 300
     finally:
-        subprocess.run([ray_bin, "stop", "--force"], env=env, capture_output=True, timeout=120)
+        _stop_cluster(temp_dir)  # not `ray stop`: it stops every Ray instance of the machine (a user's sweep too)
         shutil.rmtree(temp_dir, ignore_errors=True)
+
+
+def _stop_cluster(temp_dir) -> None:
+    """Terminate the processes of the cluster started with ``--temp-dir=temp_dir`` (those whose command line names
+    it, and their children), and nothing else."""
+    import psutil
+
+    ours = []
+    for proc in psutil.process_iter(["cmdline"]):
+        if any(str(temp_dir) in part for part in proc.info["cmdline"] or []):
+            try:
+                ours += [proc, *proc.children(recursive=True)]
+            except psutil.NoSuchProcess:
+                pass
+    for proc in ours:
+        try:
+            proc.terminate()
+        except psutil.NoSuchProcess:
+            pass
+    _, alive = psutil.wait_procs(ours, timeout=15)
+    for proc in alive:
+        try:
+            proc.kill()
+        except psutil.NoSuchProcess:
+            pass

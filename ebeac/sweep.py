@@ -141,11 +141,17 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
     run_dir = Path(config_dict["run_dir"])
     t0 = time.time()
     try:
-        if trial_status(run_dir) == "partial":
-            trainer = Trainer.resume(run_dir, overrides={"progress": False})
-        else:
+        trainer = None
+        if (run_dir / "checkpoints" / runio.STATE_FILE).is_file():
+            # An interrupted trial, or one that failed (often the machine's fault: a dead worker or raylet): go on
+            # from its last checkpoint, which gives exactly the uninterrupted run's result.
+            try:
+                trainer = Trainer.resume(run_dir, overrides={"progress": False})
+            except runio.CheckpointError as exc:
+                log.warning("trial %s: cannot resume (%s); starting it again", run_dir.name, exc)
+        if trainer is None:
             if run_dir.exists():
-                shutil.rmtree(run_dir)  # an unfinished trial without a checkpoint: start it again
+                shutil.rmtree(run_dir)  # no usable checkpoint: start it again
             trainer = Trainer(TrainConfig.from_dict(config_dict))
         row = trainer.train()
         record = {"status": "finished", "final": {k: v for k, v in row.items() if isinstance(v, int | float)}}

@@ -113,6 +113,51 @@ def test_a_failing_trial_is_reported_and_the_others_go_on(tmp_path, capsys):
     assert "HeuristicObservation" in error
 
 
+def test_a_failed_trial_with_a_checkpoint_goes_on_from_it_exactly(tmp_path, monkeypatch):
+    """A trial that failed after its first checkpoint (a dead worker, say) is resumed from that checkpoint when the
+    sweep runs again, not started over, and ends with the uninterrupted trial's metrics."""
+    from ebeac import sweep, train
+    from ebeac.config import TrainConfig
+
+    wall_clock = ("wall_s", "env_steps_per_s", "updates_per_s")
+
+    def config(name):
+        return TrainConfig(
+            algo="sac", env_id="ebeac_test/Count-v0", total_steps=300, eval_every=100, learning_starts=50,
+            batch_size=16, hidden=16, eval_episodes=1, progress=False, tensorboard=False, replays=False, seed=3,
+            run_dir=str(tmp_path / name),
+        ).to_dict()  # fmt: skip
+
+    def rows(name):
+        with open(tmp_path / name / "metrics.csv") as f:
+            return [{k: v for k, v in r.items() if k not in wall_clock} for r in csv.DictReader(f)]
+
+    assert sweep.run_trial(config("whole"), 1)["status"] == "finished"
+    evaluate, calls = train.Trainer._evaluate, []
+
+    def failing_evaluate(self, *args):
+        calls.append(self.counters["env_steps"])
+        if len(calls) == 2:
+            raise RuntimeError("the worker died")
+        return evaluate(self, *args)
+
+    monkeypatch.setattr(train.Trainer, "_evaluate", failing_evaluate)
+    record = sweep.run_trial(config("broken"), 1)
+    assert record["status"] == "failed" and "the worker died" in record["error"]
+    assert sweep.trial_status(tmp_path / "broken") == "failed" and calls == [100, 200]
+    monkeypatch.setattr(train.Trainer, "_evaluate", evaluate)
+    resumed, resume = [], train.Trainer.resume.__func__
+
+    def counting_resume(cls, *args, **kwargs):
+        resumed.append(args)
+        return resume(cls, *args, **kwargs)
+
+    monkeypatch.setattr(train.Trainer, "resume", classmethod(counting_resume))
+    assert sweep.run_trial(config("broken"), 1)["status"] == "finished"
+    assert len(resumed) == 1  # went on from the checkpoint at 100 steps
+    assert rows("broken") == rows("whole") and len(rows("whole")) == 3
+
+
 @pytest.mark.parametrize(
     "argv, needle",
     [

@@ -8,7 +8,8 @@ sees, and the package installed on every node).
 Resume: a finished trial has ``trial.json`` with ``"status": "finished"`` and is skipped when the same
 sweep runs again; an unfinished trial with a checkpoint resumes from it (``Trainer.resume``, exact on
 CPU), one without a checkpoint starts again. A trial that fails is recorded (``"status": "failed"`` and
-the error) and reported; the others go on, and the next run of the sweep retries it.
+the error) and reported; the others go on, and the next run of the sweep retries it, from its last checkpoint
+if it has one (a readable one; else from the start).
 
 Grid choice: ε and the heuristic set only matter to the heuristic learners (``ebeac``, ``ebeac-diayn``);
 ``sac`` and ``diayn`` get one trial per seed. An algo written ``name:eps`` (``ebeac-diayn:0.2``) fixes its

@@ -410,7 +410,8 @@ def plot(groups, out: Path) -> list[Path]:
             ylabel=f"training return, {TRAIN_WINDOW}-episode mean (IQM, 95% CI)",
             title="Training episode reward (behaviour policy)",
         )
-    axes[0].legend(fontsize=8)
+    for ax in axes[::2]:  # the third panel has its own colour order
+        ax.legend(fontsize=8)
     fig.tight_layout()
     fig2 = out / "fig2.png"
     fig.savefig(fig2, dpi=110)

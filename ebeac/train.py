@@ -349,13 +349,7 @@ class Trainer:
                     n_updates += self._updates(pending, sums)
                     pending = 0
             bar.update(n)
-            now = time.perf_counter()
-            if now - last_check > 2.0:
-                last_check = now
-                self._check_finite()
-                if self.recent:
-                    rets, succ = zip(*self.recent, strict=True)
-                    bar.set_postfix(ret=f"{np.mean(rets):.1f}", succ=f"{_nanmean(succ):.2f}", refresh=False)
+            last_check = self._heartbeat(bar, last_check)
         n_updates += self._updates(pending, sums)  # overlap: the last step's updates (no step left to hide them)
         return _segment_stats(sums, n_updates, steps, m_total, returns, successes)
 
@@ -404,16 +398,21 @@ class Trainer:
             if not done:
                 per = request()  # the collectors step while the learner does this round's updates
             n_updates += self._updates(pending, sums)
-            now = time.perf_counter()
-            if now - last_check > 2.0:
-                last_check = now
-                self._check_finite()
-                if self.recent:
-                    rets, succ = zip(*self.recent, strict=True)
-                    bar.set_postfix(ret=f"{np.mean(rets):.1f}", succ=f"{_nanmean(succ):.2f}", refresh=False)
+            last_check = self._heartbeat(bar, last_check)
             if done:
                 break
         return _segment_stats(sums, n_updates, steps, m_total, returns, successes)
+
+    def _heartbeat(self, bar, last_check: float) -> float:
+        """Every 2 s: stop on a non-finite loss and show the recent episodes on the progress bar."""
+        now = time.perf_counter()
+        if now - last_check <= 2.0:
+            return last_check
+        self._check_finite()
+        if self.recent:
+            rets, succ = zip(*self.recent, strict=True)
+            bar.set_postfix(ret=f"{np.mean(rets):.1f}", succ=f"{_nanmean(succ):.2f}", refresh=False)
+        return now
 
     def _updates(self, k: int, sums: dict[str, torch.Tensor]) -> int:
         """``k`` gradient steps; their diagnostics are added into ``sums``. Returns ``k``."""

@@ -12,7 +12,9 @@ interquartile mean with 95% percentile-bootstrap bands (:mod:`ebeac.stats`).
   (IQM, 95% CI), the final return, and the episodes to reach Range 2 (evaluation return > 0: the cube is
   grasped) and Range 3 (return > 100: the cube reaches the target), the paper's reward ranges. When the runs
   hold the paper's algorithms it also writes ``claims.md``/``claims.csv``: the paper's three claims tested
-  pairwise (:func:`claim_rows`).
+  pairwise (:func:`claim_rows`); and when an EBE-AC label has runs with several heuristic sets, ``ablation.md``
+  with ``ablation.csv`` and ``ablation_families.csv`` (:func:`ablation_rows`), which ``ebeac-plot`` draws as
+  ``ablation.png``.
 
 Curves are linearly interpolated onto a common episode grid that every run of the group covers.
 """
@@ -210,7 +212,8 @@ SIGNIFICANCE = 0.05
 
 def _per_run(runs: list[dict], metric: str) -> np.ndarray:
     """One value per run, oriented so that larger is better: ``-episodes`` to Range 2/3 (``-inf``: never
-    reached, i.e. later than any run that did), the final success, or the mean success over all evaluations."""
+    reached, i.e. later than any run that did), the final success, or the mean success or return over all
+    evaluations."""
     if metric in ("range2", "range3", "range2_train", "range3_train"):
         threshold = RANGE2_RETURN if metric.startswith("range2") else RANGE3_RETURN
         if metric.endswith("_train"):
@@ -218,7 +221,7 @@ def _per_run(runs: list[dict], metric: str) -> np.ndarray:
         else:
             eps = np.array([episodes_to_reach(r, threshold) for r in runs])
         return np.where(np.isfinite(eps), -eps, -np.inf)
-    key = {"final_success": HEADLINE_SUCCESS, "mean_success": HEADLINE_SUCCESS}[metric]
+    key = {"final_success": HEADLINE_SUCCESS, "mean_success": HEADLINE_SUCCESS, "mean_return": HEADLINE_RETURN}[metric]
     values = [r["metrics"].get(key, np.array([math.nan])) for r in runs]
     return np.array([v[-1] if metric == "final_success" else np.nanmean(v) for v in values], float)
 
@@ -230,6 +233,7 @@ METRIC_TEXT = {
     "range3_train": f"episodes to Range 3, training return ({TRAIN_WINDOW}-episode mean; fewer is better)",
     "final_success": "final success",
     "mean_success": "mean success over all evaluations",
+    "mean_return": "mean return over all evaluations",
 }
 
 
@@ -322,16 +326,133 @@ def claim_rows(groups) -> tuple[list[dict], list[dict]]:
 
 def write_claims(groups, out: Path) -> str:
     rows, verdicts = claim_rows(groups)
-    if not rows:
+    present = {label for (label, hset) in groups if hset in ("-", DEFAULT_HEURISTICS)}
+    if not rows or not set(PAPER_ALGOS) <= present:
         return ""
     _write_rows(rows, out, "claims")
-    keys = list(rows[0])
-    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    lines += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
+    lines = _markdown(rows)
     lines += ["", "| claim | verdict | comparisons | detail |", "|---|---|---|---|"]
     lines += [f"| {v['claim']} | **{v['verdict']}** | {v['comparisons']} | {v.get('detail', '')} |" for v in verdicts]
     md = "\n".join(lines) + "\n"
     (out / "claims.md").write_text(md)
+    return md
+
+
+ABLATION_METRIC = "mean_success"
+"""The ablation's comparison metric: the headline policy's success averaged over all evaluations (a learning-speed
+measure, less noisy than the final evaluation alone)."""
+
+
+def _families(hset: str, valid: list[str]) -> frozenset[str]:
+    names = [n.strip() for n in hset.split(",") if n.strip()]
+    return frozenset(valid if names == ["all"] else names)
+
+
+def _ablation_kind(families: frozenset[str], valid: list[str]) -> str:
+    if families == frozenset(valid):
+        return "all"
+    if len(families) == 1:
+        return f"only {next(iter(families))}"
+    if len(families) == len(valid) - 1:
+        return f"without {next(iter(frozenset(valid) - families))}"
+    return "subset"
+
+
+def _vs(a_runs: list[dict], b_runs: list[dict]) -> str:
+    c = compare(a_runs, b_runs, ABLATION_METRIC)
+    return f"{c['p_a_better_ci95']} (p {c['p_value_a_better']:.2f} better, {c['p_value_b_better']:.2f} worse)"
+
+
+def ablation_rows(groups) -> tuple[list[dict], list[dict]]:
+    """The heuristic ablation of every EBE-AC label that has runs with two or more heuristic sets.
+
+    Returns (one row per heuristic set, one row per family). A set's row: its kind (``all``, ``without f``,
+    ``only f``, ``subset``), final and mean success (IQM, 95% CI), training episodes to Range 2, and the set
+    compared seed against seed on mean success with ``all`` and with SAC (when those runs are there): P(this
+    set better) with a 95% bootstrap CI and the one-sided permutation p-values. A family's row: how much mean
+    success (IQM) the family brings, two ways: ``all`` minus ``without f`` (what removing it loses) and
+    ``only f`` minus SAC (what it gives alone); blank where a run set is missing.
+    """
+    import heuristics
+
+    valid = heuristics.available()
+    sac = groups.get(("SAC", "-"))
+    set_rows, family_rows = [], []
+    for label in sorted({lab for lab, _ in groups if lab.startswith("EBE-AC")}):
+        sets = {hset: runs for (lab, hset), runs in groups.items() if lab == label}
+        if len(sets) < 2:
+            continue
+        by_families = {_families(h, valid): runs for h, runs in sets.items()}
+        full = by_families.get(frozenset(valid))
+        order = {"all": 0, "subset": 1, "without": 2, "only": 3}
+        kinds = {hset: _ablation_kind(_families(hset, valid), valid) for hset in sets}
+        for hset, runs in sorted(sets.items(), key=lambda kv: (order[kinds[kv[0]].split()[0]], kv[0])):
+            kind = kinds[hset]
+            train = [r["train"] for r in runs]
+            if all(t is not None for t in train):
+                eps = np.array([episodes_to_reach_training(t[1], RANGE2_RETURN) for t in train])
+                reached = int(np.isfinite(eps).sum())
+                range2 = f"{_fmt_ci(eps, 0) if reached else 'not reached'} ({reached}/{len(runs)})"
+            else:
+                range2 = "-"
+            set_rows.append({
+                "algorithm": label,
+                "heuristics": hset,
+                "kind": kind,
+                "seeds": len(runs),
+                "final_success_iqm_ci95": _fmt_ci(_per_run(runs, "final_success")),
+                "mean_success_iqm_ci95": _fmt_ci(_per_run(runs, "mean_success")),
+                "mean_return_iqm_ci95": _fmt_ci(_per_run(runs, "mean_return"), 1),
+                "train_episodes_to_range2": range2,
+                "vs_all_p_better_ci95": _vs(runs, full) if full is not None and kind != "all" else "-",
+                "vs_sac_p_better_ci95": _vs(runs, sac) if sac is not None else "-",
+            })  # fmt: skip
+
+        def centre(runs):
+            return float(iqm(_per_run(runs, ABLATION_METRIC))) if runs is not None else math.nan
+
+        for f in valid:
+            without = by_families.get(frozenset(valid) - {f})
+            only = by_families.get(frozenset([f]))
+            loss = centre(full) - centre(without) if full is not None and without is not None else math.nan
+            alone = centre(only) - centre(sac) if only is not None and sac is not None else math.nan
+            if np.isfinite(loss) or np.isfinite(alone):
+                family_rows.append({
+                    "algorithm": label,
+                    "family": f,
+                    "all_minus_without": "" if math.isnan(loss) else f"{loss:+.2f}",
+                    "only_minus_sac": "" if math.isnan(alone) else f"{alone:+.2f}",
+                    "seeds": f"{len(full or [])}/{len(without or [])}/{len(only or [])}/{len(sac or [])}",
+                })  # fmt: skip
+    return set_rows, family_rows
+
+
+def _markdown(rows: list[dict]) -> list[str]:
+    keys = list(rows[0])
+    return ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)] + [
+        "| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows
+    ]
+
+
+def write_ablation(groups, out: Path) -> str:
+    """``ablation.md``, ``ablation.csv`` (per set) and ``ablation_families.csv`` (per family); "" if no ablation."""
+    set_rows, family_rows = ablation_rows(groups)
+    if not set_rows:
+        return ""
+    _write_rows(set_rows, out, "ablation")
+    lines = [
+        f"Comparison metric: {METRIC_TEXT[ABLATION_METRIC]} of the headline policy (π_s); P(better) is the "
+        "probability that a run of this set beats a run of the other, with a 95% bootstrap CI; p: one-sided "
+        "exact permutation p-values (with n seeds against m the smallest possible is 1 / C(n+m, n)).",
+        "",
+    ]
+    lines += _markdown(set_rows)
+    if family_rows:
+        _write_rows(family_rows, out, "ablation_families")
+        lines += ["", "Per family, difference of IQM mean success (seeds: all / without / only / SAC):", ""]
+        lines += _markdown(family_rows)
+    md = "\n".join(lines) + "\n"
+    (out / "ablation.md").write_text(md)
     return md
 
 
@@ -350,9 +471,7 @@ def write_table(rows: list[dict], out: Path) -> str:
         writer = csv.DictWriter(f, fieldnames=keys)
         writer.writeheader()
         writer.writerows(rows)
-    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    lines += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
-    md = "\n".join(lines) + "\n"
+    md = "\n".join(_markdown(rows)) + "\n" if rows else ""
     (out / "table.md").write_text(md)
     return md
 
@@ -437,11 +556,50 @@ def plot(groups, out: Path) -> list[Path]:
     fig3 = out / "fig3.png"
     fig.savefig(fig3, dpi=110)
     plt.close(fig)
+    paths = [fig2, fig3, out / "curves.csv"]
+    ablation = plot_ablation(groups, out, plt)
+    if ablation is not None:
+        paths.append(ablation)
     with open(out / "curves.csv", "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["algorithm", "heuristics", "metric", "episodes", "iqm"])
         writer.writerows(rows_csv)
-    return [fig2, fig3, out / "curves.csv"]
+    return paths
+
+
+def plot_ablation(groups, out: Path, plt) -> Path | None:
+    """``ablation.png``: per heuristic set of each EBE-AC label with an ablation (as :func:`ablation_rows`), the
+    mean and the final success of every seed (dots), their IQM and 95% CI (bar); SAC's IQM and CI as a band."""
+    set_rows, _ = ablation_rows(groups)
+    if not set_rows:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(13, 0.42 * len(set_rows) + 1.6), sharey=True)
+    labels = [f"{r['algorithm']} {r['kind']}" + (f" [{r['heuristics']}]" if r["kind"] == "subset" else "")
+              for r in set_rows]  # fmt: skip
+    y = np.arange(len(set_rows))[::-1]
+    for ax, metric in zip(axes, ("mean_success", "final_success"), strict=True):
+        sac = groups.get(("SAC", "-"))
+        if sac is not None:
+            values = _per_run(sac, metric)
+            lo, hi = bootstrap_ci(values) if values.size > 1 else (values[0], values[0])
+            ax.axvspan(lo, hi, color="grey", alpha=0.2, linewidth=0)
+            ax.axvline(float(iqm(values)), color="grey", lw=1.0, label=f"SAC (n={values.size})")
+        for yi, r in zip(y, set_rows, strict=True):
+            values = _per_run(groups[(r["algorithm"], r["heuristics"])], metric)
+            ax.plot(values, np.full(values.size, yi), "o", color="C0", alpha=0.45, ms=4)
+            lo, hi = bootstrap_ci(values) if values.size > 1 else (values[0], values[0])
+            ax.errorbar(float(iqm(values)), yi, xerr=[[float(iqm(values)) - lo], [hi - float(iqm(values))]],
+                        fmt="D", color="C1", capsize=3, ms=5)  # fmt: skip
+        ax.set(xlabel=f"{METRIC_TEXT[metric]} (dots: seeds; diamond: IQM, 95% CI)", xlim=(-0.05, 1.05))
+        ax.grid(axis="x", alpha=0.3)
+    axes[0].set_yticks(y, labels, fontsize=8)
+    axes[0].legend(fontsize=8, loc="lower right")
+    fig.suptitle("Heuristic ablation: headline policy (π_s) success", fontsize=10)
+    fig.tight_layout()
+    path = out / "ablation.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def _load(paths) -> dict:
@@ -509,8 +667,8 @@ def plot_main(argv: list[str] | None = None) -> int:
 def report_main(argv: list[str] | None = None) -> int:
     def action(groups, out):
         print(write_table(table_rows(groups), out), end="")
-        claims = write_claims(groups, out)
-        if claims:
-            print("\n" + claims, end="")
+        for extra in (write_claims(groups, out), write_ablation(groups, out)):
+            if extra:
+                print("\n" + extra, end="")
 
     return _main(argv, "ebeac-report", action)

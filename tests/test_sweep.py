@@ -245,6 +245,47 @@ def test_report_tests_the_papers_claims_seed_against_seed(tmp_path, capsys):
     assert "| 2. SAC stalls in Range 2 (reaches it, never Range 3) | **contradicted** |" in claims
 
 
+def test_report_ablation_compares_each_set_with_all_and_with_sac(tmp_path, capsys):
+    """ablation.md: kinds named from the family list; leaving grasp out loses to all in every seed pair (p = 1/20
+    with 3 seeds against 3); the per-family difference is the IQM of the per-seed mean successes, computed here by
+    hand; the default set appears as a subset; SAC alone writes no claims (not all four paper algorithms)."""
+    import heuristics
+
+    families = heuristics.available()
+    without_grasp = ",".join(f for f in families if f != "grasp")
+    sets = {"all": [0.6, 0.8, 0.9], without_grasp: [0.1, 0.2, 0.3], "grasp": [0.5, 0.5, 0.7],
+            "distance,alignment,grasp": [0.4, 0.4, 0.4]}  # fmt: skip
+    for name, finals in sets.items():
+        for k, final in enumerate(finals):
+            _fake_run(tmp_path, f"{name.replace(',', '+')}-s{k}", "ebeac", [-5.0, 50.0, 120.0], [0.0, final / 2, final],
+                      [10, 20, 30], heuristics=name)  # fmt: skip
+    for k in range(3):
+        _fake_run(tmp_path, f"sac-s{k}", "sac", [-5.0, -1.0, 20.0], [0.0, 0.05, 0.1 * k], [10, 20, 30])
+    out = tmp_path / "out"
+    assert report_main([str(tmp_path), "--out", str(out)]) == 0
+    assert not (out / "claims.md").exists()
+    with open(out / "ablation.csv") as f:
+        rows = {r["heuristics"]: r for r in csv.DictReader(f)}
+    assert [rows[h]["kind"] for h in sets] == ["all", "without grasp", "only grasp", "subset"]
+    assert rows["all"]["vs_all_p_better_ci95"] == "-"
+    assert rows[without_grasp]["vs_all_p_better_ci95"].startswith("0.00 [0.00, 0.00] (p 1.00 better, 0.05 worse)")
+    assert rows["all"]["vs_sac_p_better_ci95"].startswith("1.00 [1.00, 1.00] (p 0.05 better")
+
+    def mean_success(finals):  # evaluations (0, final/2, final): their mean is final/2
+        return iqm(np.array([(0.0 + f / 2 + f) / 3 for f in finals]))
+
+    assert rows["grasp"]["mean_success_iqm_ci95"].startswith(f"{mean_success(sets['grasp']):.2f} [")
+    with open(out / "ablation_families.csv") as f:
+        fam = {r["family"]: r for r in csv.DictReader(f)}
+    loss = mean_success(sets["all"]) - mean_success(sets[without_grasp])
+    sac = iqm(np.array([np.mean([0.0, 0.05, 0.1 * k]) for k in range(3)]))
+    assert fam["grasp"]["all_minus_without"] == f"{loss:+.2f}"
+    assert fam["grasp"]["only_minus_sac"] == f"{mean_success(sets['grasp']) - sac:+.2f}"
+    assert fam["grasp"]["seeds"] == "3/3/3/3" and set(fam) == {"grasp"}  # no other family has a run set
+    assert plot_main([str(tmp_path), "--out", str(out)]) == 0
+    assert (out / "ablation.png").stat().st_size > 10_000
+
+
 def test_training_returns_come_from_tensorboard_or_episodes_csv_and_survive_save_trials(tmp_path, capsys):
     """Range 2/3 on the training curve: the first k at which the mean of episodes k-19..k exceeds the threshold
     (cross-checked by a plain loop); returns read from TensorBoard events equal the ones written; --save-trials

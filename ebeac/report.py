@@ -1,7 +1,8 @@
 """``ebeac-plot`` and ``ebeac-report``: figures and tables across seeds from run directories.
 
 Both take run directories, sweep directories or any folder holding them (searched recursively for
-``config.json`` + ``metrics.csv``). Runs are grouped by algorithm label (``SAC``, ``DIAYN``,
+``config.json`` + ``metrics.csv``); runs whose metrics stop short of their ``total_steps`` (in progress,
+or killed) are skipped unless ``--include-unfinished``. Runs are grouped by algorithm label (``SAC``, ``DIAYN``,
 ``EBE-AC(ε)``, ``EBE-AC(ε)+DIAYN``) and heuristic set; each group aggregates its seeds by the
 interquartile mean with 95% percentile-bootstrap bands (:mod:`ebeac.stats`).
 
@@ -602,10 +603,26 @@ def plot_ablation(groups, out: Path, plt) -> Path | None:
     return path
 
 
-def _load(paths) -> dict:
+def finished(run: dict) -> bool:
+    """Whether a run's metrics reach its configured ``total_steps`` (a run whose config does not say counts)."""
+    total = run["config"].get("total_steps")
+    steps = run["metrics"].get("env_steps")
+    return total is None or (steps is not None and steps.size > 0 and float(np.nanmax(steps)) >= float(total))
+
+
+def _load(paths, include_unfinished: bool = False, prog: str = "ebeac-report") -> dict:
     runs = [load_run(d) for d in find_runs(paths)]
     if not runs:
         raise FileNotFoundError(f"no run directories (config.json + metrics.csv) under {', '.join(map(str, paths))}")
+    if not include_unfinished:
+        left = [r for r in runs if not finished(r)]
+        if left:
+            names = ", ".join(Path(r["dir"]).name for r in left)
+            print(f"{prog}: skipping {len(left)} unfinished run(s) (--include-unfinished keeps them): {names}",
+                  file=sys.stderr)  # fmt: skip
+            runs = [r for r in runs if finished(r)]
+        if not runs:
+            raise FileNotFoundError("every run found is unfinished (--include-unfinished reports them anyway)")
     return group_runs(runs)
 
 
@@ -619,9 +636,15 @@ def _main(argv, prog: str, action) -> int:
         help="also copy each run's metrics (config.json, metrics.csv, trial.json, and episodes.csv: every training "
         "episode's return) to OUT/trials/NAME: small files to commit, from which the report can be made again",
     )
+    parser.add_argument(
+        "--include-unfinished",
+        action="store_true",
+        help="also use runs whose metrics stop short of their total_steps (in progress or killed); by default they "
+        "are skipped, so that every figure compares whole runs",
+    )
     args = parser.parse_args(argv)
     try:
-        groups = _load(args.runs)
+        groups = _load(args.runs, args.include_unfinished, prog)
     except (FileNotFoundError, KeyError, ValueError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2

@@ -322,6 +322,24 @@ def test_training_returns_come_from_tensorboard_or_episodes_csv_and_survive_save
     assert row["train_episodes_to_range2"].endswith("(2/2)")
 
 
+def test_report_skips_unfinished_runs_unless_asked(tmp_path, capsys):
+    """A run whose metrics stop short of its total_steps (in progress, or killed) is left out, with a line naming
+    it, so that a table never mixes budgets; --include-unfinished keeps it; only unfinished runs -> exit 2."""
+    for k, total in enumerate((3000, 3000, 9000)):
+        d = _fake_run(tmp_path, f"sac-s{k}", "sac", [-5.0, 10.0, 20.0], [0.0, 0.1, 0.2 * k], [10, 20, 30])
+        (d / "config.json").write_text(json.dumps({"algo": "sac", "total_steps": total}))  # metrics end at 3000
+    out = tmp_path / "out"
+    assert report_main([str(tmp_path), "--out", str(out)]) == 0
+    assert "skipping 1 unfinished run(s) (--include-unfinished keeps them): sac-s2" in capsys.readouterr().err
+    with open(out / "table.csv") as f:
+        assert [r["seeds"] for r in csv.DictReader(f)] == ["2"]
+    assert report_main([str(tmp_path), "--out", str(out), "--include-unfinished"]) == 0
+    with open(out / "table.csv") as f:
+        assert [r["seeds"] for r in csv.DictReader(f)] == ["3"]
+    assert report_main([str(tmp_path / "sac-s2"), "--out", str(out)]) == 2
+    assert "every run found is unfinished" in capsys.readouterr().err
+
+
 def test_report_on_nothing_exits_2(tmp_path, capsys):
     assert report_main([str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "no run directories" in capsys.readouterr().err

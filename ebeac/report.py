@@ -360,35 +360,62 @@ def _ablation_kind(families: frozenset[str], valid: list[str]) -> str:
 
 
 def _vs(a_runs: list[dict], b_runs: list[dict]) -> str:
-    c = compare(a_runs, b_runs, ABLATION_METRIC)
+    a, b = _per_run(a_runs, ABLATION_METRIC), _per_run(b_runs, ABLATION_METRIC)
+    if not (np.isfinite(a).any() and np.isfinite(b).any()):
+        return "n/a"
+    c = compare([r for r, v in zip(a_runs, a) if np.isfinite(v)], [r for r, v in zip(b_runs, b) if np.isfinite(v)],
+                ABLATION_METRIC)  # fmt: skip
     return f"{c['p_a_better_ci95']} (p {c['p_value_a_better']:.2f} better, {c['p_value_b_better']:.2f} worse)"
 
 
-def ablation_rows(groups) -> tuple[list[dict], list[dict]]:
-    """The heuristic ablation of every EBE-AC label that has runs with two or more heuristic sets.
+def _budget(runs: list[dict]) -> int:
+    return int(min(np.nanmax(r["metrics"]["env_steps"]) for r in runs))
 
-    Returns (one row per heuristic set, one row per family). A set's row: its kind (``all``, ``without f``,
-    ``only f``, ``subset``), final and mean success (IQM, 95% CI), training episodes to Range 2, and the set
-    compared seed against seed on mean success with ``all`` and with SAC (when those runs are there): P(this
-    set better) with a 95% bootstrap CI and the one-sided permutation p-values. A family's row: how much mean
-    success (IQM) the family brings, two ways: ``all`` minus ``without f`` (what removing it loses) and
-    ``only f`` minus SAC (what it gives alone); blank where a run set is missing.
-    """
+
+def ablation_sets(groups) -> dict[str, list[tuple[str, str, list[dict]]]]:
+    """Per EBE-AC label with runs of two or more heuristic sets: ``(set, kind, runs)`` in the order all, subsets,
+    leave-one-out, single families. Runs of the same families spelt differently (``all`` or the six names, in
+    any order) are one set, named canonically (``all``, else the families in registry order)."""
     import heuristics
 
     valid = heuristics.available()
+    order = {"all": 0, "subset": 1, "without": 2, "only": 3}
+    out = {}
+    for label in sorted({lab for lab, _ in groups if lab.startswith("EBE-AC")}):
+        merged: dict[frozenset, list[dict]] = defaultdict(list)
+        for (lab, hset), runs in groups.items():
+            if lab == label:
+                merged[_families(hset, valid)] += runs
+        if len(merged) < 2:
+            continue
+        sets = []
+        for families, runs in merged.items():
+            kind = _ablation_kind(families, valid)
+            name = "all" if kind == "all" else ",".join(f for f in valid if f in families)
+            sets.append((name, kind, runs))
+        out[label] = sorted(sets, key=lambda t: (order[t[1].split()[0]], t[0]))
+    return out
+
+
+def ablation_rows(groups) -> tuple[list[dict], list[dict]]:
+    """The heuristic ablation of every EBE-AC label that has runs with two or more heuristic sets
+    (:func:`ablation_sets`).
+
+    Returns (one row per heuristic set, one row per family). A set's row: its kind (``all``, ``without f``,
+    ``only f``, ``subset``), budget, final and mean success and mean return (IQM, 95% CI), training episodes to
+    Range 2, and the set compared seed against seed on mean success with ``all`` and with SAC (when those runs
+    are there): P(this set better) with a 95% bootstrap CI and the one-sided permutation p-values. A family's
+    row: how much mean success (IQM) the family brings, two ways: ``all`` minus ``without f`` (what removing it
+    loses) and ``only f`` minus SAC (what it gives alone); blank where a run set is missing.
+    """
+    import heuristics
+
     sac = groups.get(("SAC", "-"))
     set_rows, family_rows = [], []
-    for label in sorted({lab for lab, _ in groups if lab.startswith("EBE-AC")}):
-        sets = {hset: runs for (lab, hset), runs in groups.items() if lab == label}
-        if len(sets) < 2:
-            continue
-        by_families = {_families(h, valid): runs for h, runs in sets.items()}
-        full = by_families.get(frozenset(valid))
-        order = {"all": 0, "subset": 1, "without": 2, "only": 3}
-        kinds = {hset: _ablation_kind(_families(hset, valid), valid) for hset in sets}
-        for hset, runs in sorted(sets.items(), key=lambda kv: (order[kinds[kv[0]].split()[0]], kv[0])):
-            kind = kinds[hset]
+    for label, sets in ablation_sets(groups).items():
+        by_kind = {kind: runs for _, kind, runs in sets}
+        full = by_kind.get("all")
+        for name, kind, runs in sets:
             train = [r["train"] for r in runs]
             if all(t is not None for t in train):
                 eps = np.array([episodes_to_reach_training(t[1], RANGE2_RETURN) for t in train])
@@ -398,9 +425,10 @@ def ablation_rows(groups) -> tuple[list[dict], list[dict]]:
                 range2 = "-"
             set_rows.append({
                 "algorithm": label,
-                "heuristics": hset,
+                "heuristics": name,
                 "kind": kind,
                 "seeds": len(runs),
+                "env_steps": _budget(runs),
                 "final_success_iqm_ci95": _fmt_ci(_per_run(runs, "final_success")),
                 "mean_success_iqm_ci95": _fmt_ci(_per_run(runs, "mean_success")),
                 "mean_return_iqm_ci95": _fmt_ci(_per_run(runs, "mean_return"), 1),
@@ -410,13 +438,13 @@ def ablation_rows(groups) -> tuple[list[dict], list[dict]]:
             })  # fmt: skip
 
         def centre(runs):
-            return float(iqm(_per_run(runs, ABLATION_METRIC))) if runs is not None else math.nan
+            values = _per_run(runs, ABLATION_METRIC) if runs is not None else np.zeros(0)
+            values = values[np.isfinite(values)]
+            return float(iqm(values)) if values.size else math.nan
 
-        for f in valid:
-            without = by_families.get(frozenset(valid) - {f})
-            only = by_families.get(frozenset([f]))
-            loss = centre(full) - centre(without) if full is not None and without is not None else math.nan
-            alone = centre(only) - centre(sac) if only is not None and sac is not None else math.nan
+        for f in heuristics.available():
+            without, only = by_kind.get(f"without {f}"), by_kind.get(f"only {f}")
+            loss, alone = centre(full) - centre(without), centre(only) - centre(sac)
             if np.isfinite(loss) or np.isfinite(alone):
                 family_rows.append({
                     "algorithm": label,
@@ -447,6 +475,11 @@ def write_ablation(groups, out: Path) -> str:
         "exact permutation p-values (with n seeds against m the smallest possible is 1 / C(n+m, n)).",
         "",
     ]
+    every = [r for sets in ablation_sets(groups).values() for *_, runs in sets for r in runs]
+    budgets = sorted({_budget([r]) for r in every + groups.get(("SAC", "-"), [])})
+    if len(budgets) > 1:
+        lines += [f"**The runs' budgets differ** (env steps {', '.join(map(str, budgets))}): mean and final success "
+                  "of runs of different lengths are not comparable.", ""]  # fmt: skip
     lines += _markdown(set_rows)
     if family_rows:
         _write_rows(family_rows, out, "ablation_families")
@@ -569,32 +602,40 @@ def plot(groups, out: Path) -> list[Path]:
 
 
 def plot_ablation(groups, out: Path, plt) -> Path | None:
-    """``ablation.png``: per heuristic set of each EBE-AC label with an ablation (as :func:`ablation_rows`), the
-    mean and the final success of every seed (dots), their IQM and 95% CI (bar); SAC's IQM and CI as a band."""
-    set_rows, _ = ablation_rows(groups)
-    if not set_rows:
+    """``ablation.png``: per heuristic set of each EBE-AC label with an ablation (:func:`ablation_sets`), the mean
+    and the final success of every seed (dots), their IQM and 95% CI (bar); SAC's IQM and CI as a band."""
+    rows = [(label, name, kind, runs) for label, sets in ablation_sets(groups).items() for name, kind, runs in sets]
+    if not rows:
         return None
-    fig, axes = plt.subplots(1, 2, figsize=(13, 0.42 * len(set_rows) + 1.6), sharey=True)
-    labels = [f"{r['algorithm']} {r['kind']}" + (f" [{r['heuristics']}]" if r["kind"] == "subset" else "")
-              for r in set_rows]  # fmt: skip
-    y = np.arange(len(set_rows))[::-1]
+    fig, axes = plt.subplots(1, 2, figsize=(13, 0.42 * len(rows) + 1.6), sharey=True)
+    names = [f"{label} {kind}" + (f" [{name}]" if kind == "subset" else "") for label, name, kind, _ in rows]
+    y = np.arange(len(rows))[::-1]
+    sac = groups.get(("SAC", "-"))
+
+    def centre_ci(values):
+        values = values[np.isfinite(values)]
+        if values.size == 0:
+            return None
+        centre = float(iqm(values))
+        lo, hi = bootstrap_ci(values) if values.size > 1 else (centre, centre)
+        return centre, float(lo), float(hi)
+
     for ax, metric in zip(axes, ("mean_success", "final_success"), strict=True):
-        sac = groups.get(("SAC", "-"))
-        if sac is not None:
-            values = _per_run(sac, metric)
-            lo, hi = bootstrap_ci(values) if values.size > 1 else (values[0], values[0])
-            ax.axvspan(lo, hi, color="grey", alpha=0.2, linewidth=0)
-            ax.axvline(float(iqm(values)), color="grey", lw=1.0, label=f"SAC (n={values.size})")
-        for yi, r in zip(y, set_rows, strict=True):
-            values = _per_run(groups[(r["algorithm"], r["heuristics"])], metric)
+        stats = centre_ci(_per_run(sac, metric)) if sac is not None else None
+        if stats is not None:
+            ax.axvspan(stats[1], stats[2], color="grey", alpha=0.2, linewidth=0)
+            ax.axvline(stats[0], color="grey", lw=1.0, label=f"SAC (n={len(sac)})")
+            ax.legend(fontsize=8, loc="lower right")
+        for yi, (_, _, _, runs) in zip(y, rows, strict=True):
+            values = _per_run(runs, metric)
             ax.plot(values, np.full(values.size, yi), "o", color="C0", alpha=0.45, ms=4)
-            lo, hi = bootstrap_ci(values) if values.size > 1 else (values[0], values[0])
-            ax.errorbar(float(iqm(values)), yi, xerr=[[float(iqm(values)) - lo], [hi - float(iqm(values))]],
-                        fmt="D", color="C1", capsize=3, ms=5)  # fmt: skip
+            stats = centre_ci(values)
+            if stats is not None:
+                centre, lo, hi = stats
+                ax.errorbar(centre, yi, xerr=[[centre - lo], [hi - centre]], fmt="D", color="C1", capsize=3, ms=5)
         ax.set(xlabel=f"{METRIC_TEXT[metric]} (dots: seeds; diamond: IQM, 95% CI)", xlim=(-0.05, 1.05))
         ax.grid(axis="x", alpha=0.3)
-    axes[0].set_yticks(y, labels, fontsize=8)
-    axes[0].legend(fontsize=8, loc="lower right")
+    axes[0].set_yticks(y, names, fontsize=8)
     fig.suptitle("Heuristic ablation: headline policy (π_s) success", fontsize=10)
     fig.tight_layout()
     path = out / "ablation.png"

@@ -248,7 +248,8 @@ def test_report_tests_the_papers_claims_seed_against_seed(tmp_path, capsys):
 def test_report_ablation_compares_each_set_with_all_and_with_sac(tmp_path, capsys):
     """ablation.md: kinds named from the family list; leaving grasp out loses to all in every seed pair (p = 1/20
     with 3 seeds against 3); the per-family difference is the IQM of the per-seed mean successes, computed here by
-    hand; the default set appears as a subset; SAC alone writes no claims (not all four paper algorithms)."""
+    hand; the default set appears as a subset; no claims without all four paper algorithms. Then a run of all six
+    families written out in another order joins the `all` set."""
     import heuristics
 
     families = heuristics.available()
@@ -282,8 +283,18 @@ def test_report_ablation_compares_each_set_with_all_and_with_sac(tmp_path, capsy
     assert fam["grasp"]["all_minus_without"] == f"{loss:+.2f}"
     assert fam["grasp"]["only_minus_sac"] == f"{mean_success(sets['grasp']) - sac:+.2f}"
     assert fam["grasp"]["seeds"] == "3/3/3/3" and set(fam) == {"grasp"}  # no other family has a run set
+    assert "budgets differ" not in (out / "ablation.md").read_text()
     assert plot_main([str(tmp_path), "--out", str(out)]) == 0
     assert (out / "ablation.png").stat().st_size > 10_000
+    _fake_run(tmp_path, "spelt-out-s3", "ebeac", [-5.0, 50.0, 120.0], [0.0, 0.35, 0.7], [10, 20, 30],
+              heuristics=",".join(reversed(families)))  # fmt: skip
+    assert report_main([str(tmp_path), "--out", str(out)]) == 0
+    with open(out / "ablation.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r["kind"] == "all"]
+    assert len(rows) == 1 and rows[0]["heuristics"] == "all" and rows[0]["seeds"] == "4"
+    _fake_run(tmp_path, "sac-s3", "sac", [-5.0, -1.0, 20.0, 30.0], [0.0, 0.0, 0.1, 0.1], [10, 20, 30, 40])
+    assert report_main([str(tmp_path), "--out", str(out)]) == 0
+    assert "budgets differ** (env steps 3000, 4000)" in (out / "ablation.md").read_text()
 
 
 def test_training_returns_come_from_tensorboard_or_episodes_csv_and_survive_save_trials(tmp_path, capsys):
@@ -324,7 +335,8 @@ def test_training_returns_come_from_tensorboard_or_episodes_csv_and_survive_save
 
 def test_report_skips_unfinished_runs_unless_asked(tmp_path, capsys):
     """A run whose metrics stop short of its total_steps (in progress, or killed) is left out, with a line naming
-    it, so that a table never mixes budgets; --include-unfinished keeps it; only unfinished runs -> exit 2."""
+    it, so that a table never mixes whole and partial runs; --include-unfinished keeps it; only unfinished runs
+    -> exit 2."""
     for k, total in enumerate((3000, 3000, 9000)):
         d = _fake_run(tmp_path, f"sac-s{k}", "sac", [-5.0, 10.0, 20.0], [0.0, 0.1, 0.2 * k], [10, 20, 30])
         (d / "config.json").write_text(json.dumps({"algo": "sac", "total_steps": total}))  # metrics end at 3000

@@ -356,7 +356,7 @@ def _ablation_kind(families: frozenset[str], valid: list[str]) -> str:
         return f"only {next(iter(families))}"
     if len(families) == len(valid) - 1:
         return f"without {next(iter(frozenset(valid) - families))}"
-    return "subset"
+    return "default" if families == frozenset(DEFAULT_HEURISTICS.split(",")) else "subset"
 
 
 def _vs(a_runs: list[dict], b_runs: list[dict]) -> str:
@@ -373,13 +373,14 @@ def _budget(runs: list[dict]) -> int:
 
 
 def ablation_sets(groups) -> dict[str, list[tuple[str, str, list[dict]]]]:
-    """Per EBE-AC label with runs of two or more heuristic sets: ``(set, kind, runs)`` in the order all, subsets,
-    leave-one-out, single families. Runs of the same families spelt differently (``all`` or the six names, in
-    any order) are one set, named canonically (``all``, else the families in registry order)."""
+    """Per EBE-AC label with runs of two or more heuristic sets: ``(set, kind, runs)`` in the order all, the
+    default set, other subsets, leave-one-out, single families. Runs of the same families spelt differently
+    (``all`` or the six names, in any order) are one set, named canonically (``all``, else the families in
+    registry order)."""
     import heuristics
 
     valid = heuristics.available()
-    order = {"all": 0, "subset": 1, "without": 2, "only": 3}
+    order = {"all": 0, "default": 1, "subset": 2, "without": 3, "only": 4}
     out = {}
     for label in sorted({lab for lab, _ in groups if lab.startswith("EBE-AC")}):
         merged: dict[frozenset, list[dict]] = defaultdict(list)
@@ -401,12 +402,13 @@ def ablation_rows(groups) -> tuple[list[dict], list[dict]]:
     """The heuristic ablation of every EBE-AC label that has runs with two or more heuristic sets
     (:func:`ablation_sets`).
 
-    Returns (one row per heuristic set, one row per family). A set's row: its kind (``all``, ``without f``,
-    ``only f``, ``subset``), budget, final and mean success and mean return (IQM, 95% CI), training episodes to
-    Range 2, and the set compared seed against seed on mean success with ``all`` and with SAC (when those runs
-    are there): P(this set better) with a 95% bootstrap CI and the one-sided permutation p-values. A family's
-    row: how much mean success (IQM) the family brings, two ways: ``all`` minus ``without f`` (what removing it
-    loses) and ``only f`` minus SAC (what it gives alone); blank where a run set is missing.
+    Returns (one row per heuristic set, one row per family). A set's row: its kind (``all``, ``default``
+    (distance,alignment,grasp), ``without f``, ``only f``, ``subset``), budget, final and mean success and mean
+    return (IQM, 95% CI), training episodes to Range 2, and the set compared seed against seed on mean success with
+    ``all`` and with SAC (when those runs are there): P(this set better) with a 95% bootstrap CI and the one-sided
+    permutation p-values. A family's row: how much mean success (IQM) the family brings, two ways: ``all`` minus
+    ``without f`` (what removing it loses) and ``only f`` minus SAC (what it gives alone); blank where a run set is
+    missing.
     """
     import heuristics
 

@@ -248,7 +248,7 @@ def test_report_tests_the_papers_claims_seed_against_seed(tmp_path, capsys):
 def test_report_ablation_compares_each_set_with_all_and_with_sac(tmp_path, capsys):
     """ablation.md: kinds named from the family list; leaving grasp out loses to all in every seed pair (p = 1/20
     with 3 seeds against 3); the per-family difference is the IQM of the per-seed mean successes, computed here by
-    hand; the default set appears as a subset; no claims without all four paper algorithms. Then a run of all six
+    hand; the default set is named so; no claims without all four paper algorithms. Then a run of all six
     families written out in another order joins the `all` set."""
     import heuristics
 
@@ -267,7 +267,7 @@ def test_report_ablation_compares_each_set_with_all_and_with_sac(tmp_path, capsy
     assert not (out / "claims.md").exists()
     with open(out / "ablation.csv") as f:
         rows = {r["heuristics"]: r for r in csv.DictReader(f)}
-    assert [rows[h]["kind"] for h in sets] == ["all", "without grasp", "only grasp", "subset"]
+    assert [rows[h]["kind"] for h in sets] == ["all", "without grasp", "only grasp", "default"]
     assert rows["all"]["vs_all_p_better_ci95"] == "-"
     assert rows[without_grasp]["vs_all_p_better_ci95"].startswith("0.00 [0.00, 0.00] (p 1.00 better, 0.05 worse)")
     assert rows["all"]["vs_sac_p_better_ci95"].startswith("1.00 [1.00, 1.00] (p 0.05 better")

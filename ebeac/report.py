@@ -222,9 +222,12 @@ def _per_run(runs: list[dict], metric: str) -> np.ndarray:
         else:
             eps = np.array([episodes_to_reach(r, threshold) for r in runs])
         return np.where(np.isfinite(eps), -eps, -np.inf)
-    key = {"final_success": HEADLINE_SUCCESS, "mean_success": HEADLINE_SUCCESS, "mean_return": HEADLINE_RETURN}[metric]
-    values = [r["metrics"].get(key, np.array([math.nan])) for r in runs]
-    return np.array([v[-1] if metric == "final_success" else np.nanmean(v) for v in values], float)
+    keys = {"final_success": HEADLINE_SUCCESS, "mean_success": HEADLINE_SUCCESS, "mean_return": HEADLINE_RETURN,
+            "pi_z_mean_success": "eval_pi_z_success", "pi_z_mean_return": PI_Z_RETURN}  # fmt: skip
+    values = [r["metrics"].get(keys[metric], np.array([math.nan])) for r in runs]
+    if metric == "final_success":
+        return np.array([v[-1] for v in values], float)
+    return np.array([v[np.isfinite(v)].mean() if np.isfinite(v).any() else math.nan for v in values], float)
 
 
 METRIC_TEXT = {
@@ -235,6 +238,8 @@ METRIC_TEXT = {
     "final_success": "final success",
     "mean_success": "mean success over all evaluations",
     "mean_return": "mean return over all evaluations",
+    "pi_z_mean_success": "π_z's mean success over all evaluations",
+    "pi_z_mean_return": "π_z's mean return over all evaluations",
 }
 
 
@@ -404,7 +409,8 @@ def ablation_rows(groups) -> tuple[list[dict], list[dict]]:
 
     Returns (one row per heuristic set, one row per family). A set's row: its kind (``all``, ``default``
     (distance,alignment,grasp), ``without f``, ``only f``, ``subset``), budget, final and mean success and mean
-    return (IQM, 95% CI), training episodes to Range 2, and the set compared seed against seed on mean success with
+    return (IQM, 95% CI), training episodes to Range 2, π_z's mean success and return (the heuristic policy: the
+    one that reads z), and the set compared seed against seed on mean success with
     ``all`` and with SAC (when those runs are there): P(this set better) with a 95% bootstrap CI and the one-sided
     permutation p-values. A family's row: how much mean success (IQM) the family brings, two ways: ``all`` minus
     ``without f`` (what removing it loses) and ``only f`` minus SAC (what it gives alone); blank where a run set is
@@ -435,6 +441,8 @@ def ablation_rows(groups) -> tuple[list[dict], list[dict]]:
                 "mean_success_iqm_ci95": _fmt_ci(_per_run(runs, "mean_success")),
                 "mean_return_iqm_ci95": _fmt_ci(_per_run(runs, "mean_return"), 1),
                 "train_episodes_to_range2": range2,
+                "pi_z_mean_success_iqm_ci95": _fmt_ci(_per_run(runs, "pi_z_mean_success")),
+                "pi_z_mean_return_iqm_ci95": _fmt_ci(_per_run(runs, "pi_z_mean_return"), 1),
                 "vs_all_p_better_ci95": _vs(runs, full) if full is not None and kind != "all" else "-",
                 "vs_sac_p_better_ci95": _vs(runs, sac) if sac is not None else "-",
             })  # fmt: skip

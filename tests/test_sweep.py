@@ -269,6 +269,7 @@ def test_report_ablation_compares_each_set_with_all_and_with_sac(tmp_path, capsy
         rows = {r["heuristics"]: r for r in csv.DictReader(f)}
     assert [rows[h]["kind"] for h in sets] == ["all", "without grasp", "only grasp", "default"]
     assert rows["all"]["vs_all_p_better_ci95"] == "-"
+    assert rows["all"]["pi_z_mean_success_iqm_ci95"] == "n/a"  # these runs log no π_z evaluations
     assert rows[without_grasp]["vs_all_p_better_ci95"].startswith("0.00 [0.00, 0.00] (p 1.00 better, 0.05 worse)")
     assert rows["all"]["vs_sac_p_better_ci95"].startswith("1.00 [1.00, 1.00] (p 0.05 better")
 

@@ -12,6 +12,7 @@ the episode loop.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import math
 import sys
@@ -142,6 +143,117 @@ def format_table(results: dict[str, EvalResult]) -> str:
     return "\n".join(lines)
 
 
+def discounted_returns(rewards: Sequence[float], gamma: float, tail: float = 0.0) -> np.ndarray:
+    """G_t = r_t + γ G_{t+1} for every step of an episode, with G_T = ``tail`` (the value bootstrapped at a
+    truncated episode's last state; 0 when it terminated)."""
+    out = np.empty(len(rewards))
+    g = float(tail)
+    for t in range(len(rewards) - 1, -1, -1):
+        g = float(rewards[t]) + gamma * g
+        out[t] = g
+    return out
+
+
+@dataclass
+class QCheck:
+    """A critic's estimates along its own policy's deterministic episodes, against what the episodes returned."""
+
+    q: list[float] = field(default_factory=list)
+    """min(Q1, Q2)(s_t, a_t) at every step of every episode."""
+    g: list[float] = field(default_factory=list)
+    """The discounted return from that step, G_t (bootstrapped with the critic at a truncated episode's end)."""
+    start: list[int] = field(default_factory=list)
+    """Index into ``q``/``g`` of each episode's first step."""
+
+    def summary(self) -> dict[str, float]:
+        q, g = np.asarray(self.q), np.asarray(self.g)
+        q0, g0 = q[self.start], g[self.start]
+        return {
+            "q_mean": float(q.mean()),
+            "g_mean": float(g.mean()),
+            "bias": float((q - g).mean()),
+            "q_start": float(q0.mean()),
+            "g_start": float(g0.mean()),
+            "bias_start": float((q0 - g0).mean()),
+        }
+
+
+def q_check_steps(gamma: float, horizon: int, tail: float = 0.01) -> int:
+    """Episode length for :func:`q_check`: ``horizon`` steps compared, then enough that γ^k ≤ ``tail``."""
+    return horizon + math.ceil(math.log(tail) / math.log(gamma))
+
+
+def q_check(policy, env: gym.Env, episodes: int, base_seed: int, horizon: int, only: str | None = None):
+    """For each policy, its critic's estimate Q(s_t, a_t) along its deterministic episodes against the
+    discounted return G_t that followed, for the first ``horizon`` steps (the task's time limit). Returns
+    ``{name: QCheck}``.
+
+    The critics are trained to the infinite-horizon value (a time-limit truncation is bootstrapped, not an end),
+    so ``env`` must run each episode on past ``horizon`` (make it with ``max_episode_steps =``
+    :func:`q_check_steps`): G_t of a compared step then holds ≥ log(0.01)/log(γ) further rewards, and an episode
+    still going at the extended limit is bootstrapped with the critic, at weight ≤ 1%. A critic that
+    overestimates its own policy shows Q > G. Approximations, both small where the entropies are near 0 as in
+    trained Pick-and-Lift runs: the soft Q also counts future entropy bonuses, which deterministic episodes do
+    not collect; and the actions are the policy's mean, not its samples. DIAYN critics learn r plus the skill
+    bonus, so they are refused.
+    """
+    if policy.skills:
+        raise ValueError("the Q check compares critics with env rewards; DIAYN critics learn r + λ·bonus")
+    gamma = policy.config.gamma
+    out: dict[str, QCheck] = {}
+    for name, pol, _ in evaluation_names(policy.policies, 0):
+        if only is not None and pol != only:
+            continue
+        check = out[name] = QCheck()
+        for k in range(episodes):
+            obs, _ = env.reset(seed=base_seed + k)
+            rewards, qs = [], []
+            while True:
+                action = policy.act(obs, True, pol)
+                qs.append(policy.q_value(obs, action, pol))
+                obs, reward, terminated, truncated, _ = env.step(action)
+                rewards.append(float(reward))
+                if terminated or truncated:
+                    break
+            tail = 0.0 if terminated else policy.q_value(obs, policy.act(obs, True, pol), pol)
+            n = min(horizon, len(qs))
+            check.start.append(len(check.q))
+            check.q += qs[:n]
+            check.g += discounted_returns(rewards, gamma, tail)[:n].tolist()
+    return out
+
+
+def format_q_check(checks: dict[str, QCheck]) -> str:
+    lines = [f"{'policy':<8} {'steps':>6} {'Q mean':>9} {'G mean':>9} {'Q - G':>9} {'Q(s0)':>9} {'G(s0)':>9}"]
+    for name, c in checks.items():
+        m = c.summary()
+        lines.append(f"{name:<8} {len(c.q):>6d} {m['q_mean']:>9.2f} {m['g_mean']:>9.2f} {m['bias']:>9.2f}"
+                     f" {m['q_start']:>9.2f} {m['g_start']:>9.2f}")  # fmt: skip
+    return "\n".join(lines)
+
+
+@contextlib.contextmanager
+def run_numerics(config):
+    """Within: the run's torch thread count and float32 matmul precision, as in training; restored on exit.
+
+    Evaluations in a contact-rich simulation can turn on rounding: the final checkpoint of the 100k-step
+    comparison's SAC seed 0 succeeds in 7 of its 10 evaluation episodes with the run's 1 thread and bf16 matmul
+    inputs (its training log's figure, to every digit) but in 5 with 2 threads or float32. ``ebeac-eval``
+    evaluates under this, so that it reproduces a run's own evaluations.
+    """
+    import torch
+
+    threads, precision = torch.get_num_threads(), torch.get_float32_matmul_precision()
+    try:
+        if config.torch_threads:
+            torch.set_num_threads(config.torch_threads)
+        torch.set_float32_matmul_precision(config.matmul_precision)
+        yield
+    finally:
+        torch.set_num_threads(threads)
+        torch.set_float32_matmul_precision(precision)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``ebeac-eval RUN_DIR_OR_CHECKPOINT --episodes N``: print success rate and return per policy."""
     from ebeac.envs import EnvSpecError, make_env
@@ -157,6 +269,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--video", metavar="PATH.mp4", help="write each policy's first episode as an mp4")
     parser.add_argument("--replay", metavar="PATH.html", help="write the first episode as a self-contained HTML replay")
     parser.add_argument("--meshcat", action="store_true", help="watch live in Meshcat (real time; prints the URL)")
+    parser.add_argument(
+        "--q-check",
+        action="store_true",
+        help="also compare each policy's critic Q(s,a) with the discounted return that followed along its episodes "
+        "(overestimation shows as Q - G > 0; not for DIAYN agents)",
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
@@ -170,6 +288,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             value = getattr(args, flag)
             if value is not None and not value.endswith(suffix):
                 raise UserInputError(f"--{flag} must name a {suffix} file, got {value!r}")
+        if args.q_check and policy.skills:
+            raise UserInputError("--q-check compares critics with env rewards; DIAYN critics learn r + λ·bonus")
         visual = args.video is not None or args.replay is not None or args.meshcat
         if visual and not cfg.env_id.startswith("drake_env/"):
             raise UserInputError(f"--video/--replay/--meshcat need a drake_env environment, not {cfg.env_id}")
@@ -183,11 +303,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.meshcat:
         env.unwrapped.scene.simulator.set_target_realtime_rate(1.0)
         print(f"Meshcat: {env.unwrapped.scene.meshcat.web_url()}")
-    if args.video or args.replay:
-        _record(policy, env, base_seed, args)
-    results = evaluate_policy(policy, env, args.episodes, base_seed, only=args.policy)
+    with run_numerics(cfg):
+        if args.video or args.replay:
+            _record(policy, env, base_seed, args)
+        results = evaluate_policy(policy, env, args.episodes, base_seed, only=args.policy)
+        print(format_table(results))
+        if args.q_check:
+            print(
+                f"\ncritic check (γ = {cfg.gamma:g}; G: the discounted return that followed, episodes run on past"
+                " the time limit)"
+            )
+            horizon = env.spec.max_episode_steps if env.spec and env.spec.max_episode_steps else 1000
+            steps = q_check_steps(cfg.gamma, horizon)
+            long_env = make_env(cfg.env_id, cfg.effective_heuristics, max_episode_steps=steps)
+            print(format_q_check(q_check(policy, long_env, args.episodes, base_seed, horizon, only=args.policy)))
+            long_env.close()
     env.close()
-    print(format_table(results))
     return 0
 
 

@@ -40,13 +40,8 @@ class Policy:
         state = obs["state"] if isinstance(obs, dict) else obs
         return np.asarray(state).ndim > 1
 
-    def act(
-        self, obs: Any, deterministic: bool = True, policy: str = "pi_s", skill: int | np.ndarray = 0
-    ) -> np.ndarray:
-        """Action(s) in env units: ``(A,)`` for a single observation, ``(N, A)`` for a batch.
-
-        ``deterministic`` uses bias + scale·tanh(mean) (evaluation); ``skill`` is the DIAYN skill (ignored otherwise).
-        """
+    def _inputs(self, obs: Any, policy: str, skill: int | np.ndarray):
+        """``(s, z, skill)`` tensors of an observation (single or batched) for ``policy``, and whether batched."""
         if policy not in self.policies:
             raise ValueError(f"unknown policy {policy!r}; this agent has {', '.join(self.policies)}")
         batched = self._is_batched(obs)
@@ -63,9 +58,31 @@ class Policy:
             skill_t = torch.as_tensor(
                 np.broadcast_to(np.asarray(skill, dtype=np.int64), (n,)).copy(), device=self.device
             )
-        m = torch.full((n,), self.policies.index(policy), device=self.device)
+        return s_t, z_t, skill_t, batched
+
+    def act(
+        self, obs: Any, deterministic: bool = True, policy: str = "pi_s", skill: int | np.ndarray = 0
+    ) -> np.ndarray:
+        """Action(s) in env units: ``(A,)`` for a single observation, ``(N, A)`` for a batch.
+
+        ``deterministic`` uses bias + scale·tanh(mean) (evaluation); ``skill`` is the DIAYN skill (ignored otherwise).
+        """
+        s_t, z_t, skill_t, batched = self._inputs(obs, policy, skill)
+        m = torch.full((s_t.shape[0],), self.policies.index(policy), device=self.device)
         action = self.agent.act(s_t, z_t, skill_t, m, deterministic=deterministic).cpu().numpy()
         return action if batched else action[0]
+
+    @torch.no_grad()
+    def q_value(self, obs: Any, action: np.ndarray, policy: str = "pi_s", skill: int | np.ndarray = 0):
+        """``policy``'s critic estimate min(Q1, Q2)(x, a) of action(s) in env units: a float for a single
+        observation, ``(N,)`` for a batch (x: the critic's input, (s) for π_s, (s, z) for π_z, plus the skill)."""
+        s_t, z_t, skill_t, batched = self._inputs(obs, policy, skill)
+        n_pol, n = len(self.policies), s_t.shape[0]
+        a = torch.as_tensor(np.asarray(action, dtype=np.float32), device=self.device).reshape(n, -1)
+        x = self.agent.joint_input(s_t, z_t, skill_t)
+        q = self.agent.critics(x, a.expand(2 * n_pol, -1, -1)).view(n_pol, 2, n).min(dim=1).values
+        q = q[self.policies.index(policy)].cpu().numpy()
+        return q if batched else float(q[0])
 
 
 def agent_from_payload(payload: dict[str, Any], device: torch.device | str = "cpu") -> Agent:

@@ -97,6 +97,121 @@ def test_load_agent_acts_on_single_and_vectorised_observations(run_dir):
     env.close()
 
 
+def test_q_value_is_the_min_of_the_policys_twin_critics(run_dir):
+    """Policy.q_value against the critics read directly (each policy's own twin pair, then the min)."""
+    import torch
+
+    agent = load_agent(run_dir)
+    env = heuristics.HeuristicObservation(gym.make("drake_env/PickAndLift-v0"), "distance,alignment,grasp")
+    obs, _ = env.reset(seed=3)
+    env.close()
+    a = agent.act(obs, policy="pi_z")
+    x = agent.agent.joint_input(torch.as_tensor(obs["state"])[None], torch.as_tensor(obs["heuristic"])[None], None)
+    for k, policy in enumerate(("pi_s", "pi_z")):
+        with torch.no_grad():
+            q = agent.agent.critics(x, torch.as_tensor(a)[None].expand(4, -1, -1))
+        twins = [q[2 * k + j, 0, 0] for j in (0, 1)]
+        assert agent.q_value(obs, a, policy) == pytest.approx(min(float(t) for t in twins), rel=1e-6)
+
+
+class _ConstantPolicy:
+    """Stands in for ebeac.policy.Policy: one policy, every Q is ``q``."""
+
+    policies, skills = ("pi_s",), 0
+
+    def __init__(self, q, gamma, skills=0):
+        self.q, self.skills = q, skills
+        self.config = TrainConfig(gamma=gamma)
+
+    def act(self, obs, deterministic=True, policy="pi_s", skill=0):
+        return np.zeros(1, np.float32)
+
+    def q_value(self, obs, action, policy="pi_s", skill=0):
+        return self.q
+
+
+class _RewardOne(gym.Env):
+    observation_space = gym.spaces.Box(-1, 1, (1,))
+    action_space = gym.spaces.Box(-1, 1, (1,))
+
+    def reset(self, seed=None, options=None):
+        return np.zeros(1, np.float32), {}
+
+    def step(self, action):
+        return np.zeros(1, np.float32), 1.0, False, False, {}
+
+
+def test_q_check_returns_are_the_closed_form_geometric_sums():
+    """Reward 1 per step, never terminating, cut at L = q_check_steps(γ, H): for t < H the return that followed is
+    (1 − γ^(L−t)) / (1 − γ) + γ^(L−t)·Q (the critic bootstraps the cut), the tail weight γ^(L−H) is ≤ 1%, only
+    H steps per episode are compared; discounted_returns equals the plain double sum; DIAYN agents are refused."""
+    from gymnasium.wrappers import TimeLimit
+
+    from ebeac.evaluate import discounted_returns, q_check, q_check_steps
+
+    gamma, horizon, q = 0.9, 7, 3.0
+    steps = q_check_steps(gamma, horizon)
+    assert gamma ** (steps - horizon) <= 0.01 < gamma ** (steps - horizon - 1)
+    checks = q_check(_ConstantPolicy(q, gamma), TimeLimit(_RewardOne(), steps), 2, 0, horizon)
+    t = np.arange(horizon)
+    expected = (1 - gamma ** (steps - t)) / (1 - gamma) + gamma ** (steps - t) * q
+    np.testing.assert_allclose(checks["pi_s"].g, np.concatenate([expected, expected]), rtol=1e-12)
+    assert checks["pi_s"].start == [0, horizon] and checks["pi_s"].summary()["bias"] == pytest.approx(
+        q - expected.mean()
+    )
+    rewards = np.random.default_rng(0).normal(size=12)
+    naive = [sum(gamma**k * rewards[i + k] for k in range(12 - i)) + gamma ** (12 - i) * 5.0 for i in range(12)]
+    np.testing.assert_allclose(discounted_returns(rewards, gamma, 5.0), naive, rtol=1e-12)
+    with pytest.raises(ValueError, match="DIAYN"):
+        q_check(_ConstantPolicy(q, gamma, skills=2), _RewardOne(), 1, 0, horizon)
+
+
+def test_ebeac_eval_q_check_prints_both_critics(run_dir, capsys):
+    assert eval_main([str(run_dir), "--episodes", "1", "--q-check"]) == 0
+    out = capsys.readouterr().out
+    table = out.split("critic check")[1].splitlines()
+    assert table[1].split()[:3] == ["policy", "steps", "Q"]
+    assert [line.split()[0] for line in table[2:4]] == ["pi_s", "pi_z"]
+    assert all(0 < int(line.split()[1]) <= 100 for line in table[2:4])  # at most the 100-step time limit compared
+
+
+def test_evaluation_under_the_runs_numerics_reproduces_its_own_final_evaluation(tmp_path, capsys):
+    """A run trained with bf16 matmul inputs: evaluated again under run_numerics (ebeac-eval's setting: the run's
+    thread count and matmul precision), its final checkpoint returns exactly what its last metrics row holds; in
+    float32 it does not (so the setting matters); the process's torch settings come back afterwards; ebeac-eval
+    prints the same."""
+    import csv
+
+    import torch
+
+    from ebeac.envs import make_env
+    from ebeac.evaluate import evaluate_policy, run_numerics
+
+    run = tmp_path / "run"
+    # default widths, so that bf16 matmuls are in play
+    cfg = TrainConfig(algo="ebeac", total_steps=300, learning_starts=100, eval_every=300, eval_episodes=3,
+                      batch_size=32, matmul_precision="medium", replays=False, progress=False, tensorboard=False,
+                      run_dir=str(run))  # fmt: skip
+    Trainer(cfg).train()
+    torch.set_float32_matmul_precision("highest")
+    with open(run / "metrics.csv") as f:
+        last = list(csv.DictReader(f))[-1]
+    policy = load_agent(run)
+    env = make_env(cfg.env_id, cfg.effective_heuristics)
+    base = cfg.seed + cfg.eval_seed_offset
+    with run_numerics(policy.config):
+        again = evaluate_policy(policy, env, 3, base)
+    float32 = evaluate_policy(policy, env, 3, base)
+    env.close()
+    for name in ("pi_s", "pi_z"):
+        assert again[name].mean_return == float(last[f"eval_{name}_return"])
+    assert any(float32[n].mean_return != again[n].mean_return for n in ("pi_s", "pi_z"))
+    assert torch.get_float32_matmul_precision() == "highest"
+    assert eval_main([str(run), "--episodes", "3"]) == 0
+    rows = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()[1:]}
+    assert rows["pi_s"][3] == f"{again['pi_s'].mean_return:.2f}"
+
+
 def test_sb3_check_env_and_sac_trains_1000_steps():
     sb3 = pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.env_checker import check_env

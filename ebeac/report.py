@@ -103,8 +103,16 @@ def episodes_to_reach_training(returns: np.ndarray, threshold: float, window: in
 
 
 def algo_label(config: dict) -> str:
+    """``SAC``, ``DIAYN``, ``EBE-AC(ε)``, ``EBE-AC(ε)+DIAYN``; DIAYN labels carry λ when it is not the default
+    (``DIAYN[λ=0.1]``), so that runs with different skill-bonus weights are never pooled."""
+    from ebeac.config import TrainConfig
+
     algo, eps = config["algo"], config.get("epsilon") or 0.0
-    return {"sac": "SAC", "diayn": "DIAYN", "ebeac": f"EBE-AC({eps:g})", "ebeac-diayn": f"EBE-AC({eps:g})+DIAYN"}[algo]
+    label = {"sac": "SAC", "diayn": "DIAYN", "ebeac": f"EBE-AC({eps:g})", "ebeac-diayn": f"EBE-AC({eps:g})+DIAYN"}[algo]
+    lam = config.get("diayn_lambda", TrainConfig.diayn_lambda)
+    if algo in ("diayn", "ebeac-diayn") and lam != TrainConfig.diayn_lambda:
+        label += f"[λ={lam:g}]"
+    return label
 
 
 def group_runs(runs: list[dict]) -> dict[tuple[str, str], list[dict]]:

@@ -243,6 +243,13 @@ def test_report_tests_the_papers_claims_seed_against_seed(tmp_path, capsys):
     assert report_main([str(tmp_path), "--out", str(out)]) == 0
     claims = (out / "claims.md").read_text()
     assert "| 2. SAC stalls in Range 2 (reaches it, never Range 3) | **contradicted** |" in claims
+    d = _fake_run(tmp_path, "diayn-l0.1-s0", "diayn", [50.0, 150.0], [0.5, 1.0], [10, 20])
+    (d / "config.json").write_text(json.dumps({"algo": "diayn", "diayn_lambda": 0.1}))
+    assert report_main([str(tmp_path), "--out", str(out)]) == 0
+    with open(out / "table.csv") as f:
+        seeds = {r["algorithm"]: r["seeds"] for r in csv.DictReader(f)}
+    assert seeds["DIAYN"] == "3" and seeds["DIAYN[λ=0.1]"] == "1"  # another λ is never pooled with the default
+    assert claims == (out / "claims.md").read_text()  # the claims read the default-λ runs only
 
 
 def test_report_ablation_compares_each_set_with_all_and_with_sac(tmp_path, capsys):

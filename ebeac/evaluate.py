@@ -6,7 +6,8 @@ tanh(mean) actions. Headline (fixed before the run, :data:`ebeac.config.HEADLINE
 skills with DIAYN.
 
 :func:`run_episode` takes an ``on_step`` callback so video or replay recording can be added without touching
-the episode loop.
+the episode loop. :func:`q_check` (``ebeac-eval --q-check``) tests each policy's critic against the discounted
+return its own episodes collect.
 """
 
 from __future__ import annotations
@@ -178,6 +179,9 @@ class QCheck:
         }
 
 
+Q_CHECK_REFUSES_DIAYN = "the Q check compares critics with env rewards; DIAYN critics learn r + λ·bonus"
+
+
 def q_check_steps(gamma: float, horizon: int, tail: float = 0.01) -> int:
     """Episode length for :func:`q_check`: ``horizon`` steps compared, then enough that γ^k ≤ ``tail``."""
     return horizon + math.ceil(math.log(tail) / math.log(gamma))
@@ -198,7 +202,7 @@ def q_check(policy, env: gym.Env, episodes: int, base_seed: int, horizon: int, o
     bonus, so they are refused.
     """
     if policy.skills:
-        raise ValueError("the Q check compares critics with env rewards; DIAYN critics learn r + λ·bonus")
+        raise ValueError(Q_CHECK_REFUSES_DIAYN)
     gamma = policy.config.gamma
     out: dict[str, QCheck] = {}
     for name, pol, _ in evaluation_names(policy.policies, 0):
@@ -289,7 +293,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if value is not None and not value.endswith(suffix):
                 raise UserInputError(f"--{flag} must name a {suffix} file, got {value!r}")
         if args.q_check and policy.skills:
-            raise UserInputError("--q-check compares critics with env rewards; DIAYN critics learn r + λ·bonus")
+            raise UserInputError(f"--q-check: {Q_CHECK_REFUSES_DIAYN}")
         visual = args.video is not None or args.replay is not None or args.meshcat
         if visual and not cfg.env_id.startswith("drake_env/"):
             raise UserInputError(f"--video/--replay/--meshcat need a drake_env environment, not {cfg.env_id}")

@@ -174,6 +174,16 @@ def _fmt_ci(values: np.ndarray, digits: int = 2) -> str:
     return f"{iqm(values):.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
+def _train_episodes_to(runs: list[dict], threshold: float) -> str:
+    """Training episodes to a return threshold on the training curve, ``IQM [CI] (reached/n)``; "-" without
+    training returns."""
+    if not all(r["train"] is not None for r in runs):
+        return "-"
+    eps = np.array([episodes_to_reach_training(r["train"][1], threshold) for r in runs])
+    reached = int(np.isfinite(eps).sum())
+    return f"{_fmt_ci(eps, 0) if reached else 'not reached'} ({reached}/{len(runs)})"
+
+
 def table_rows(groups) -> list[dict]:
     rows = []
     for (label, hset), runs in groups.items():
@@ -192,14 +202,8 @@ def table_rows(groups) -> list[dict]:
             reached = int(np.isfinite(eps).sum())
             row[f"episodes_to_{name}_iqm_ci95"] = _fmt_ci(eps, 0) if reached else "not reached"
             row[f"{name}_reached"] = f"{reached}/{len(runs)}"
-        if all(r["train"] is not None for r in runs):
-            for name, threshold in (("range2", RANGE2_RETURN), ("range3", RANGE3_RETURN)):
-                eps = np.array([episodes_to_reach_training(r["train"][1], threshold) for r in runs])
-                reached = int(np.isfinite(eps).sum())
-                text = _fmt_ci(eps, 0) if reached else "not reached"
-                row[f"train_episodes_to_{name}"] = f"{text} ({reached}/{len(runs)})"
-        else:
-            row["train_episodes_to_range2"] = row["train_episodes_to_range3"] = "-"
+        for name, threshold in (("range2", RANGE2_RETURN), ("range3", RANGE3_RETURN)):
+            row[f"train_episodes_to_{name}"] = _train_episodes_to(runs, threshold)
         # π_z, EBE-AC's heuristic policy, is evaluated too: its figures sit beside the headline (π_s) ones.
         if all(PI_Z_RETURN in r["metrics"] for r in runs):
             final_z = np.array([r["metrics"][PI_Z_RETURN][-1] for r in runs], float)
@@ -432,13 +436,6 @@ def ablation_rows(groups) -> tuple[list[dict], list[dict]]:
         by_kind = {kind: runs for _, kind, runs in sets}
         full = by_kind.get("all")
         for name, kind, runs in sets:
-            train = [r["train"] for r in runs]
-            if all(t is not None for t in train):
-                eps = np.array([episodes_to_reach_training(t[1], RANGE2_RETURN) for t in train])
-                reached = int(np.isfinite(eps).sum())
-                range2 = f"{_fmt_ci(eps, 0) if reached else 'not reached'} ({reached}/{len(runs)})"
-            else:
-                range2 = "-"
             set_rows.append({
                 "algorithm": label,
                 "heuristics": name,
@@ -448,7 +445,7 @@ def ablation_rows(groups) -> tuple[list[dict], list[dict]]:
                 "final_success_iqm_ci95": _fmt_ci(_per_run(runs, "final_success")),
                 "mean_success_iqm_ci95": _fmt_ci(_per_run(runs, "mean_success")),
                 "mean_return_iqm_ci95": _fmt_ci(_per_run(runs, "mean_return"), 1),
-                "train_episodes_to_range2": range2,
+                "train_episodes_to_range2": _train_episodes_to(runs, RANGE2_RETURN),
                 "pi_z_mean_success_iqm_ci95": _fmt_ci(_per_run(runs, "pi_z_mean_success")),
                 "pi_z_mean_return_iqm_ci95": _fmt_ci(_per_run(runs, "pi_z_mean_return"), 1),
                 "vs_all_p_better_ci95": _vs(runs, full) if full is not None and kind != "all" else "-",

@@ -286,9 +286,21 @@ def _verdict(rows: list[dict], contradicted: bool = False) -> str:
     return "not established"
 
 
-def claim_rows(groups) -> tuple[list[dict], list[dict]]:
+def paper_labels(diayn_lambda: float | None = None) -> tuple[str, ...]:
+    """:data:`PAPER_ALGOS`, with the two DIAYN algorithms' labels at skill-bonus weight ``diayn_lambda`` (their
+    :func:`algo_label`, e.g. ``DIAYN[λ=0.1]``); None or the default weight gives the default labels."""
+    if diayn_lambda is None:
+        return PAPER_ALGOS
+    return tuple(
+        algo_label({"algo": algo, "epsilon": eps, "diayn_lambda": diayn_lambda})
+        for algo, eps in (("sac", None), ("diayn", None), ("ebeac", 0.1), ("ebeac-diayn", 0.2))
+    )
+
+
+def claim_rows(groups, diayn_lambda: float | None = None) -> tuple[list[dict], list[dict]]:
     """The paper's claims, tested on the headline policy of the groups labelled as in :data:`PAPER_ALGOS` (with
-    the default heuristic set for EBE-AC). Returns (comparison rows, one verdict row per claim).
+    the default heuristic set for EBE-AC; the DIAYN algorithms at skill-bonus weight ``diayn_lambda``, by default
+    the default weight: :func:`paper_labels`). Returns (comparison rows, one verdict row per claim).
 
     Rule (fixed before the runs): a comparison "A better than B" counts when its one-sided permutation p-value
     is ≤ 0.05 (with 3 seeds against 3 that needs every A run better than every B run). A claim is *supported*
@@ -297,11 +309,13 @@ def claim_rows(groups) -> tuple[list[dict], list[dict]]:
     Figure 2, on the training episode returns (:data:`TRAIN_WINDOW`-episode mean; per-episode resolution) when
     every run has them, else on the evaluations.
     """
+    labels = paper_labels(diayn_lambda)
     by_label = {}
     for (label, hset), runs in groups.items():
-        if hset in ("-", DEFAULT_HEURISTICS) and label in PAPER_ALGOS:
+        if hset in ("-", DEFAULT_HEURISTICS) and label in labels:
             by_label[label] = runs
-    sac, ebeac, combo, others = "SAC", "EBE-AC(0.1)", "EBE-AC(0.2)+DIAYN", []
+    sac, diayn, ebeac, combo = labels
+    others: list[str] = []
     rows, verdicts = [], []
 
     def add(claim: str, a: str, b: str, metric: str) -> dict | None:
@@ -314,7 +328,7 @@ def claim_rows(groups) -> tuple[list[dict], list[dict]]:
     train = all(r["train"] is not None for runs in by_label.values() for r in runs)
     m2, m3 = ("range2_train", "range3_train") if train else ("range2", "range3")
     text1 = "1. EBE-AC reaches Range 2 faster than SAC and DIAYN"
-    c1 = [add(text1, a, b, m2) for a in (ebeac, combo) for b in (sac, "DIAYN")]
+    c1 = [add(text1, a, b, m2) for a in (ebeac, combo) for b in (sac, diayn)]
     c1 = [r for r in c1 if r is not None]
     if c1:
         verdicts.append({"claim": text1, "verdict": _verdict(c1), "comparisons": len(c1)})
@@ -334,7 +348,7 @@ def claim_rows(groups) -> tuple[list[dict], list[dict]]:
         })  # fmt: skip
     text3 = "3. EBE-AC(0.2)+DIAYN does best"
     if combo in by_label:
-        others = [label for label in PAPER_ALGOS if label != combo and label in by_label]
+        others = [label for label in labels if label != combo and label in by_label]
         c3 = [add(text3, combo, b, metric) for b in others for metric in ("final_success", "mean_success")]
         c3 = [r for r in c3 if r is not None]
         if c3:
@@ -342,10 +356,10 @@ def claim_rows(groups) -> tuple[list[dict], list[dict]]:
     return rows, verdicts
 
 
-def write_claims(groups, out: Path) -> str:
-    rows, verdicts = claim_rows(groups)
+def write_claims(groups, out: Path, diayn_lambda: float | None = None) -> str:
+    rows, verdicts = claim_rows(groups, diayn_lambda)
     present = {label for (label, hset) in groups if hset in ("-", DEFAULT_HEURISTICS)}
-    if not rows or not set(PAPER_ALGOS) <= present:
+    if not rows or not set(paper_labels(diayn_lambda)) <= present:
         return ""
     _write_rows(rows, out, "claims")
     lines = _markdown(rows)
@@ -682,8 +696,10 @@ def _load(paths, include_unfinished: bool = False, prog: str = "ebeac-report") -
     return group_runs(runs)
 
 
-def _main(argv, prog: str, action) -> int:
+def _main(argv, prog: str, action, configure=None) -> int:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    if configure is not None:
+        configure(parser)
     parser.add_argument("runs", nargs="+", help="run directories, sweep directories, or folders holding them")
     parser.add_argument("--out", default="report", help="output folder (default: report)")
     parser.add_argument(
@@ -706,7 +722,7 @@ def _main(argv, prog: str, action) -> int:
         return 2
     if args.save_trials:
         save_trials(groups, Path(args.out) / "trials")
-    action(groups, Path(args.out))
+    action(groups, Path(args.out), args)
     return 0
 
 
@@ -736,7 +752,7 @@ def save_trials(groups, folder: Path) -> None:
 
 
 def plot_main(argv: list[str] | None = None) -> int:
-    def action(groups, out):
+    def action(groups, out, args):
         for path in plot(groups, out):
             print(path)
 
@@ -744,10 +760,20 @@ def plot_main(argv: list[str] | None = None) -> int:
 
 
 def report_main(argv: list[str] | None = None) -> int:
-    def action(groups, out):
+    def configure(parser):
+        parser.add_argument(
+            "--diayn-lambda",
+            type=float,
+            default=None,
+            metavar="L",
+            help="test the paper's claims with the DIAYN and EBE-AC+DIAYN runs at skill-bonus weight L (labelled "
+            "DIAYN[λ=L]); default: the default weight",
+        )
+
+    def action(groups, out, args):
         print(write_table(table_rows(groups), out), end="")
-        for extra in (write_claims(groups, out), write_ablation(groups, out)):
+        for extra in (write_claims(groups, out, args.diayn_lambda), write_ablation(groups, out)):
             if extra:
                 print("\n" + extra, end="")
 
-    return _main(argv, "ebeac-report", action)
+    return _main(argv, "ebeac-report", action, configure)

@@ -252,6 +252,41 @@ def test_report_tests_the_papers_claims_seed_against_seed(tmp_path, capsys):
     assert claims == (out / "claims.md").read_text()  # the claims read the default-λ runs only
 
 
+def test_report_tests_the_claims_at_the_diayn_lambda_asked_for(tmp_path, capsys):
+    """--diayn-lambda 0.1: the claims read the DIAYN runs at λ = 0.1 (and only those); the default-λ runs then play
+    no part. Here EBE-AC(0.2)+DIAYN at λ = 0.1 beats every other run in final and mean success -> claim 3
+    supported, while at the default λ (a tie with EBE-AC(0.1)) it is not established."""
+    h = "distance,alignment,grasp"
+
+    def runs(name, algo, returns, successes, lam=None, **kw):
+        for k in range(3):
+            d = _fake_run(tmp_path, f"{name}-s{k}", algo, returns, successes, [10 + k, 20, 30, 40], **kw)
+            if lam is not None:
+                config = json.loads((d / "config.json").read_text())
+                (d / "config.json").write_text(json.dumps({**config, "diayn_lambda": lam}))
+
+    runs("sac", "sac", [-5.0, -1.0, 20.0, 50.0], [0, 0, 0.1, 0.2])
+    runs("ebeac", "ebeac", [5.0, 60.0, 120.0, 130.0], [0, 0.3, 0.9, 0.9], heuristics=h)
+    runs("diayn", "diayn", [-9.0, -8.0, -7.0, -6.0], [0, 0, 0, 0])
+    runs("combo", "ebeac-diayn", [5.0, 60.0, 120.0, 130.0], [0, 0.3, 0.9, 0.9], epsilon=0.2, heuristics=h)
+    runs("diayn-l", "diayn", [-9.0, -8.0, -7.0, -6.0], [0, 0, 0, 0], lam=0.1)
+    runs("combo-l", "ebeac-diayn", [110.0, 120.0, 130.0, 140.0], [1, 1, 1, 1], lam=0.1, epsilon=0.2, heuristics=h)
+    out = tmp_path / "out"
+    assert report_main([str(tmp_path), "--out", str(out)]) == 0
+    assert "| 3. EBE-AC(0.2)+DIAYN does best | **not established** |" in (out / "claims.md").read_text()
+    assert report_main([str(tmp_path), "--out", str(out), "--diayn-lambda", "0.1"]) == 0
+    claims = (out / "claims.md").read_text()
+    assert "| 3. EBE-AC(0.2)+DIAYN does best | **supported** |" in claims
+    with open(out / "claims.csv") as f:
+        rows = list(csv.DictReader(f))
+    names = {r["a"] for r in rows} | {r["b"] for r in rows}
+    assert names == {"SAC", "EBE-AC(0.1)", "DIAYN[λ=0.1]", "EBE-AC(0.2)+DIAYN[λ=0.1]"}
+    third = [r for r in rows if r["claim"].startswith("3.")]
+    assert len(third) == 6 and all(float(r["p_value_a_better"]) == 0.05 for r in third)
+    assert report_main([str(tmp_path), "--out", str(tmp_path / "none"), "--diayn-lambda", "0.3"]) == 0
+    assert not (tmp_path / "none" / "claims.md").exists()  # no runs at λ = 0.3: no claims
+
+
 def test_report_ablation_compares_each_set_with_all_and_with_sac(tmp_path, capsys):
     """ablation.md: kinds named from the family list; leaving grasp out loses to all in every seed pair (p = 1/20
     with 3 seeds against 3); the per-family difference is the IQM of the per-seed mean successes, computed here by

@@ -24,8 +24,10 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
 import math
+import os
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -360,13 +362,14 @@ def write_claims(groups, out: Path, diayn_lambda: float | None = None) -> str:
     rows, verdicts = claim_rows(groups, diayn_lambda)
     present = {label for (label, hset) in groups if hset in ("-", DEFAULT_HEURISTICS)}
     if not rows or not set(paper_labels(diayn_lambda)) <= present:
+        _remove_stale(out, ("claims.md", "claims.csv"))
         return ""
     _write_rows(rows, out, "claims")
     lines = _markdown(rows)
     lines += ["", "| claim | verdict | comparisons | detail |", "|---|---|---|---|"]
     lines += [f"| {v['claim']} | **{v['verdict']}** | {v['comparisons']} | {v.get('detail', '')} |" for v in verdicts]
     md = "\n".join(lines) + "\n"
-    (out / "claims.md").write_text(md)
+    _write_text(out / "claims.md", md)
     return md
 
 
@@ -496,6 +499,7 @@ def write_ablation(groups, out: Path) -> str:
     """``ablation.md``, ``ablation.csv`` (per set) and ``ablation_families.csv`` (per family); "" if no ablation."""
     set_rows, family_rows = ablation_rows(groups)
     if not set_rows:
+        _remove_stale(out, ("ablation.md", "ablation.csv", "ablation_families.csv"))
         return ""
     _write_rows(set_rows, out, "ablation")
     lines = [
@@ -514,28 +518,54 @@ def write_ablation(groups, out: Path) -> str:
         _write_rows(family_rows, out, "ablation_families")
         lines += ["", "Per family, difference of IQM mean success (seeds: all / without / only / SAC):", ""]
         lines += _markdown(family_rows)
+    else:
+        _remove_stale(out, ("ablation_families.csv",))
     md = "\n".join(lines) + "\n"
-    (out / "ablation.md").write_text(md)
+    _write_text(out / "ablation.md", md)
     return md
 
 
+def _replace(path: Path, write) -> None:
+    """Make ``path`` by ``write(tmp)`` on a temporary file beside it, then rename it into place: a report or plot
+    that is killed or fails midway leaves the previous file whole, never a half-written one."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _write_text(path: Path, text: str) -> None:
+    _replace(path, lambda tmp: tmp.write_text(text))
+
+
+def _write_csv(path: Path, header: list[str], rows) -> None:
+    buf = io.StringIO(newline="")
+    writer = csv.writer(buf)
+    writer.writerow(header)
+    writer.writerows(rows)
+    _replace(path, lambda tmp: tmp.write_bytes(buf.getvalue().encode()))
+
+
+def _remove_stale(out: Path, names: tuple[str, ...]) -> None:
+    """Delete outputs of an earlier report into ``out`` that this one has nothing to write for (they would be read
+    as this report's)."""
+    for name in names:
+        (out / name).unlink(missing_ok=True)
+
+
 def _write_rows(rows: list[dict], out: Path, name: str) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / f"{name}.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    keys = list(rows[0])
+    _write_csv(out / f"{name}.csv", keys, ([r[k] for k in keys] for r in rows))
 
 
 def write_table(rows: list[dict], out: Path) -> str:
-    out.mkdir(parents=True, exist_ok=True)
     keys = list(rows[0]) if rows else []
-    with open(out / "table.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=keys)
-        writer.writeheader()
-        writer.writerows(rows)
+    _write_csv(out / "table.csv", keys, ([r[k] for k in keys] for r in rows))
     md = "\n".join(_markdown(rows)) + "\n" if rows else ""
-    (out / "table.md").write_text(md)
+    _write_text(out / "table.md", md)
     return md
 
 
@@ -596,7 +626,7 @@ def plot(groups, out: Path) -> list[Path]:
         ax.legend(fontsize=8)
     fig.tight_layout()
     fig2 = out / "fig2.png"
-    fig.savefig(fig2, dpi=110)
+    _replace(fig2, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
@@ -617,16 +647,13 @@ def plot(groups, out: Path) -> list[Path]:
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     fig3 = out / "fig3.png"
-    fig.savefig(fig3, dpi=110)
+    _replace(fig3, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
     paths = [fig2, fig3, out / "curves.csv"]
     ablation = plot_ablation(groups, out, plt)
     if ablation is not None:
         paths.append(ablation)
-    with open(out / "curves.csv", "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(["algorithm", "heuristics", "metric", "episodes", "iqm"])
-        writer.writerows(rows_csv)
+    _write_csv(out / "curves.csv", ["algorithm", "heuristics", "metric", "episodes", "iqm"], rows_csv)
     return paths
 
 
@@ -635,6 +662,7 @@ def plot_ablation(groups, out: Path, plt) -> Path | None:
     and the final success of every seed (dots), their IQM and 95% CI (bar); SAC's IQM and CI as a band."""
     rows = [(label, name, kind, runs) for label, sets in ablation_sets(groups).items() for name, kind, runs in sets]
     if not rows:
+        _remove_stale(out, ("ablation.png",))
         return None
     fig, axes = plt.subplots(1, 2, figsize=(13, 0.42 * len(rows) + 1.6), sharey=True)
     names = [f"{label} {kind}" + (f" [{name}]" if kind == "subset" else "") for label, name, kind, _ in rows]
@@ -668,7 +696,7 @@ def plot_ablation(groups, out: Path, plt) -> Path | None:
     fig.suptitle("Heuristic ablation: headline policy (π_s) success", fontsize=10)
     fig.tight_layout()
     path = out / "ablation.png"
-    fig.savefig(path, dpi=110)
+    _replace(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
     return path
 

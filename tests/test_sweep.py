@@ -283,8 +283,26 @@ def test_report_tests_the_claims_at_the_diayn_lambda_asked_for(tmp_path, capsys)
     assert names == {"SAC", "EBE-AC(0.1)", "DIAYN[λ=0.1]", "EBE-AC(0.2)+DIAYN[λ=0.1]"}
     third = [r for r in rows if r["claim"].startswith("3.")]
     assert len(third) == 6 and all(float(r["p_value_a_better"]) == 0.05 for r in third)
-    assert report_main([str(tmp_path), "--out", str(tmp_path / "none"), "--diayn-lambda", "0.3"]) == 0
-    assert not (tmp_path / "none" / "claims.md").exists()  # no runs at λ = 0.3: no claims
+    assert report_main([str(tmp_path), "--out", str(out), "--diayn-lambda", "0.3"]) == 0
+    assert not (out / "claims.md").exists() and not (out / "claims.csv").exists()  # no λ = 0.3 runs: no claims
+    assert (out / "table.md").exists() and not list(out.glob(".*.tmp"))  # (and the earlier ones are not left)
+
+
+def test_report_files_are_replaced_whole_or_not_at_all(tmp_path, monkeypatch):
+    """A report killed or failing while it writes leaves the previous file whole (written beside, then renamed)."""
+    from ebeac import report
+
+    path = tmp_path / "table.csv"
+    report._write_csv(path, ["a", "b"], [[1, 2], [3, 4]])
+    assert path.read_bytes() == b"a,b\r\n1,2\r\n3,4\r\n"
+
+    def half_then_fail(tmp):
+        tmp.write_text("a,b\r\n5,")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        report._replace(path, half_then_fail)
+    assert path.read_bytes() == b"a,b\r\n1,2\r\n3,4\r\n" and sorted(p.name for p in tmp_path.iterdir()) == ["table.csv"]
 
 
 def test_report_ablation_compares_each_set_with_all_and_with_sac(tmp_path, capsys):

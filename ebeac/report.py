@@ -538,7 +538,7 @@ def _replace(path: Path, write) -> None:
 
 
 def _write_text(path: Path, text: str) -> None:
-    _replace(path, lambda tmp: tmp.write_text(text))
+    _replace(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
 def _write_csv(path: Path, header: list[str], rows) -> None:

@@ -755,28 +755,20 @@ def _main(argv, prog: str, action, configure=None) -> int:
 
 
 def save_trials(groups, folder: Path) -> None:
-    """Copy every run's small metric files to ``folder/<run name>`` (written via a temporary file, then renamed)."""
-    import os
-
+    """Copy every run's small metric files to ``folder/<run name>`` (each written whole, :func:`_replace`)."""
     for runs in groups.values():
         for run in runs:
             src, dst = Path(run["dir"]), folder / Path(run["dir"]).name
             if src.resolve() == dst.resolve():
                 continue
-            dst.mkdir(parents=True, exist_ok=True)
             for name in ("config.json", "metrics.csv", "trial.json"):
                 if (src / name).is_file():
-                    tmp = dst / f".{name}.tmp"
-                    tmp.write_bytes((src / name).read_bytes())
-                    os.replace(tmp, dst / name)
+                    data = (src / name).read_bytes()
+                    _replace(dst / name, lambda tmp, data=data: tmp.write_bytes(data))
             if run["train"] is not None:
                 steps, returns = run["train"]
-                tmp = dst / f".{EPISODES_FILE}.tmp"
-                with open(tmp, "w", newline="") as f:
-                    writer = csv.writer(f)
-                    writer.writerow(["env_steps", "return"])
-                    writer.writerows((int(s), f"{r:.6g}") for s, r in zip(steps, returns, strict=True))
-                os.replace(tmp, dst / EPISODES_FILE)
+                rows = ((int(s), f"{r:.6g}") for s, r in zip(steps, returns, strict=True))
+                _write_csv(dst / EPISODES_FILE, ["env_steps", "return"], rows)
 
 
 def plot_main(argv: list[str] | None = None) -> int:

@@ -7,6 +7,7 @@ The command line (:mod:`ebeac.cli`) is generated from :class:`TrainConfig`; ``co
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -198,6 +199,14 @@ class TrainConfig:
 
     def validate(self) -> None:
         """Raise ``ValueError`` with one line saying what is wrong and what is valid."""
+        for f in dataclasses.fields(self):
+            kinds, what = _FIELD_KINDS.get(str(f.type), ((object,), ""))
+            value = getattr(self, f.name)
+            bad_bool = isinstance(value, bool) and bool not in kinds
+            if bad_bool or not isinstance(value, kinds):
+                raise ValueError(f"{f.name} must be {what}, got {value!r}")
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"{f.name} must be a finite number, got {value!r}")
         if self.algo not in ALGOS:
             raise ValueError(f"unknown algo {self.algo!r}; valid: {', '.join(ALGOS)}")
         assert self.epsilon is not None
@@ -231,3 +240,25 @@ class TrainConfig:
             raise ValueError(f"replay_keep must be >= 0, got {self.replay_keep}")
         if self.init_temperature <= 0:
             raise ValueError(f"init_temperature must be > 0, got {self.init_temperature}")
+        for name in ("actor_lr", "critic_lr", "temperature_lr", "discriminator_lr"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.seed < 0 or self.seed + self.eval_seed_offset < 0:
+            raise ValueError(
+                f"need seed >= 0 and seed + eval_seed_offset >= 0 (numpy seeds), got {self.seed} and "
+                f"{self.seed + self.eval_seed_offset}"
+            )
+        if self.diayn_lambda < 0:
+            raise ValueError(f"diayn_lambda must be >= 0, got {self.diayn_lambda}")
+
+
+_FIELD_KINDS: dict[str, tuple[tuple[type, ...], str]] = {
+    "int": ((int,), "an integer"),
+    "float": ((int, float), "a number"),
+    "float | None": ((int, float, type(None)), "a number or null"),
+    "bool": ((bool,), "true or false"),
+    "str": ((str,), "a string"),
+    "str | None": ((str, type(None)), "a string or null"),
+    "dict[str, Any]": ((dict,), "a mapping"),
+}
+"""Accepted Python types of :class:`TrainConfig` fields by annotation (config files and ``--set`` values are JSON)."""

@@ -269,7 +269,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=10, help="deterministic episodes per policy (per skill)")
     parser.add_argument("--seed", type=int, default=None, help="first episode seed (default: run seed + 10**6)")
     parser.add_argument("--policy", default=None, help="evaluate only this policy (pi_s or pi_z)")
-    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--device", default="cpu", help="torch device: cpu (default), cuda, cuda:N, auto")
     parser.add_argument("--video", metavar="PATH.mp4", help="write each policy's first episode as an mp4")
     parser.add_argument("--replay", metavar="PATH.html", help="write the first episode as a self-contained HTML replay")
     parser.add_argument("--meshcat", action="store_true", help="watch live in Meshcat (real time; prints the URL)")
@@ -284,7 +284,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.episodes < 1:
             raise UserInputError(f"--episodes must be >= 1, got {args.episodes}")
-        policy = load_agent(args.checkpoint, device=args.device)
+        if args.seed is not None and args.seed < 0:
+            raise UserInputError(f"--seed must be >= 0 (episode k uses seed + k), got {args.seed}")
+        from ebeac.train import resolve_device
+
+        device = resolve_device(args.device)  # a bad or unavailable --device is said as such, not as a bad checkpoint
+        policy = load_agent(args.checkpoint, device=str(device))
         cfg = policy.config
         if args.policy is not None and args.policy not in policy.policies:
             raise UserInputError(f"unknown --policy {args.policy!r}; valid: {', '.join(policy.policies)}")

@@ -26,6 +26,7 @@ import argparse
 import csv
 import io
 import json
+import logging
 import math
 import os
 import sys
@@ -36,6 +37,8 @@ import numpy as np
 
 from ebeac.stats import bootstrap_ci, iqm, permutation_p_value, probability_of_improvement, two_sample_bootstrap_ci
 
+log = logging.getLogger(__name__)
+
 RANGE2_RETURN = 0.0
 RANGE3_RETURN = 100.0
 HEADLINE_RETURN = "eval_headline_return"
@@ -44,11 +47,18 @@ PI_Z_RETURN = "eval_pi_z_return"
 
 
 def find_runs(paths) -> list[Path]:
+    """Run directories (``metrics.csv`` + ``config.json``) given or found below ``paths``; folders whose name starts
+    with a dot below a given path (a sweep's ``.discarded/``) are skipped."""
     found: set[Path] = set()
     for p in map(Path, paths):
         if not p.exists():
             raise FileNotFoundError(f"{p}: no such file or directory")
-        candidates = [p] if (p / "metrics.csv").is_file() else [m.parent for m in p.rglob("metrics.csv")]
+        if (p / "metrics.csv").is_file():
+            candidates = [p]
+        else:
+            candidates = [
+                m.parent for m in p.rglob("metrics.csv") if not any(s.startswith(".") for s in m.relative_to(p).parts)
+            ]
         found.update(c for c in candidates if (c / "config.json").is_file())
     return sorted(found)
 
@@ -118,12 +128,30 @@ def algo_label(config: dict) -> str:
 
 
 def group_runs(runs: list[dict]) -> dict[tuple[str, str], list[dict]]:
+    """Runs pooled as seeds of one (algorithm label, heuristic set).
+
+    ``ValueError`` when a group holds the same seed twice (one run given twice, e.g. a sweep and its ``--save-trials``
+    copy, would count as two seeds) or runs of different environments; a warning when its runs have different
+    budgets (``total_steps``)."""
     groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
     for run in runs:
         cfg = run["config"]
         hset = cfg.get("heuristics", "") if cfg["algo"] in ("ebeac", "ebeac-diayn") else "-"
         if run["metrics"].get("episodes") is not None and len(run["metrics"]["episodes"]):
             groups[(algo_label(cfg), hset)].append(run)
+    for (label, hset), members in groups.items():
+        name = label if hset == "-" else f"{label} with {hset}"
+        seeds = [r["config"].get("seed") for r in members]
+        twice = sorted({s for s in seeds if s is not None and seeds.count(s) > 1})
+        if twice:
+            dirs = [str(r["dir"]) for r in members if r["config"].get("seed") == twice[0]]
+            raise ValueError(f"{name}: seed {twice[0]} given twice ({', '.join(dirs)}); give each run once")
+        envs = sorted({str(r["config"].get("env_id")) for r in members})
+        if len(envs) > 1:
+            raise ValueError(f"{name}: runs of different environments ({', '.join(envs)}) cannot be pooled")
+        budgets = sorted({int(r["config"].get("total_steps", 0)) for r in members})
+        if len(budgets) > 1:
+            log.warning("%s: pooling runs with different total_steps %s", name, budgets)
     return dict(sorted(groups.items()))
 
 
@@ -169,9 +197,12 @@ def episodes_to_reach(run: dict, threshold: float, key: str = HEADLINE_RETURN) -
 
 
 def _fmt_ci(values: np.ndarray, digits: int = 2) -> str:
+    """``IQM [95% CI]``; one value has no interval: ``value (1 run)``."""
     values = values[np.isfinite(values)]
     if values.size == 0:
         return "n/a"
+    if values.size == 1:
+        return f"{values[0]:.{digits}f} (1 run)"
     lo, hi = bootstrap_ci(values)
     return f"{iqm(values):.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
@@ -275,15 +306,31 @@ def compare(a_runs: list[dict], b_runs: list[dict], metric: str) -> dict:
         "a_value": _summary(a, metric),
         "b_value": _summary(b, metric),
         "p_a_better_ci95": f"{probability_of_improvement(a, b):.2f} [{lo:.2f}, {hi:.2f}]",
-        "p_value_a_better": round(permutation_p_value(a, b), 3),
-        "p_value_b_better": round(permutation_p_value(b, a), 3),
+        "p_value_a_better": PValue(permutation_p_value(a, b)),
+        "p_value_b_better": PValue(permutation_p_value(b, a)),
     }
 
 
+class PValue(float):
+    """A p-value shown rounded to 3 decimals (its float value, in tables) that keeps the unrounded one in
+    :attr:`exact`, on which every decision is taken (36/715 = 0.0503 shows as 0.05 but is not <= 0.05)."""
+
+    exact: float
+
+    def __new__(cls, p: float) -> PValue:
+        obj = super().__new__(cls, round(p, 3))
+        obj.exact = float(p)
+        return obj
+
+
+def _exact(p: float) -> float:
+    return getattr(p, "exact", p)
+
+
 def _verdict(rows: list[dict], contradicted: bool = False) -> str:
-    if contradicted or any(r["p_value_b_better"] <= SIGNIFICANCE for r in rows):
+    if contradicted or any(_exact(r["p_value_b_better"]) <= SIGNIFICANCE for r in rows):
         return "contradicted"
-    if rows and all(r["p_value_a_better"] <= SIGNIFICANCE for r in rows):
+    if rows and all(_exact(r["p_value_a_better"]) <= SIGNIFICANCE for r in rows):
         return "supported"
     return "not established"
 

@@ -13,6 +13,7 @@ Layout of a run directory::
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -35,19 +36,33 @@ class CheckpointError(UserInputError):
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
+    """Write ``data`` to a temporary file, fsync, then ``os.replace``: the file is whole or its old self."""
+    _replace_text(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+
+
+def _replace_text(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    with open(tmp, "w", newline="") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
     os.replace(tmp, path)
 
 
 def read_config(run_dir: Path) -> dict[str, Any]:
-    path = Path(run_dir) / "config.json"
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise CheckpointError(f"{run_dir}: not a run directory (give the run's folder, e.g. runs/NAME)")
+    path = run_dir / "config.json"
     try:
-        return json.loads(path.read_text())
+        data = json.loads(path.read_text())
     except FileNotFoundError:
         raise CheckpointError(f"{run_dir}: no config.json (is this a run directory?)") from None
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise CheckpointError(f"{path}: corrupt JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise CheckpointError(f"{path}: corrupt config (not a JSON object)")
+    return data
 
 
 def save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
@@ -75,9 +90,15 @@ def checkpoint_path(run_dir_or_checkpoint: str | Path, name: str = AGENT_FILE) -
 
 
 def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
-    """Load with ``weights_only=True``; any failure to read or a wrong format becomes :class:`CheckpointError`."""
+    """Load with ``weights_only=True``; a damaged file or a wrong format becomes :class:`CheckpointError`.
+
+    Errors of the machine rather than the file (``OSError`` such as EIO, ``MemoryError``) propagate as they are: the
+    file may be fine, and callers that discard corrupt checkpoints must not discard it.
+    """
     try:
         payload = torch.load(path, map_location=map_location, weights_only=True)
+    except (OSError, MemoryError):
+        raise
     except Exception as exc:  # noqa: BLE001 - torch raises many types for a damaged file
         raise CheckpointError(f"{path}: corrupt or unreadable checkpoint ({type(exc).__name__})") from None
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT or "meta" not in payload:
@@ -95,21 +116,18 @@ def check_compatible(meta: dict[str, Any], algo: str, env_id: str, heuristics: s
 class MetricsCSV:
     """``metrics.csv``: one row per evaluation, header fixed by the first row written.
 
-    ``resume_at`` drops rows past the checkpoint's env step (written after it, before an interruption).
+    ``rows`` (a resumed run) are the rows the run has so far, as the checkpoint records them (:attr:`rows`, saved
+    with every checkpoint): the file is rewritten to hold exactly those (atomically), so rows written after the
+    checkpoint, a torn last line, or a file lost or emptied by a kill are all put right. ``None``: a new run (an
+    old file is removed). New rows are appended; :attr:`rows` holds every row as written (strings).
     """
 
-    def __init__(self, path: Path, resume_at: int | None = None) -> None:
+    def __init__(self, path: Path, rows: list[dict[str, str]] | None = None) -> None:
         self.path = path
-        self.columns: list[str] | None = None
-        if resume_at is not None and path.exists():
-            with open(path, newline="") as f:
-                reader = csv.DictReader(f)
-                self.columns = list(reader.fieldnames or [])
-                rows = [r for r in reader if int(r["env_steps"]) <= resume_at]
-            with open(path, "w", newline="") as f:
-                writer = csv.DictWriter(f, fieldnames=self.columns)
-                writer.writeheader()
-                writer.writerows(rows)
+        self.rows: list[dict[str, str]] = [dict(r) for r in rows or []]
+        self.columns: list[str] | None = list(self.rows[0]) if self.rows else None
+        if rows is not None:
+            _replace_text(path, _csv_text(self.columns, self.rows))
         elif path.exists():
             path.unlink()
 
@@ -117,19 +135,50 @@ class MetricsCSV:
         new = self.columns is None
         if new:
             self.columns = list(row)
+        formatted = {k: _fmt(row.get(k)) for k in self.columns}
         with open(self.path, "a", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=self.columns, extrasaction="ignore")
+            writer = csv.DictWriter(f, fieldnames=self.columns)
             if new:
                 writer.writeheader()
-            writer.writerow({k: _fmt(row.get(k)) for k in self.columns})
+            writer.writerow(formatted)
+        self.rows.append(formatted)
 
 
-def _fmt(value: Any) -> Any:
+def recover_metrics(path: Path, resume_at: int) -> list[dict[str, str]]:
+    """The whole rows of an existing ``metrics.csv`` up to env step ``resume_at`` (for checkpoints that do not
+    record their rows, written before they did): rows past the checkpoint, short or unparsable rows are dropped."""
+    if not path.is_file():
+        return []
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        rows = []
+        for r in reader:
+            if None in r or any(v is None for v in r.values()):
+                continue  # a torn line: fewer (or more) fields than the header
+            try:
+                if int(r["env_steps"]) <= resume_at:
+                    rows.append(r)
+            except (KeyError, ValueError):
+                continue
+    return rows
+
+
+def _csv_text(columns: list[str] | None, rows: list[dict[str, str]]) -> str:
+    if columns is None:
+        return ""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns)
+    writer.writeheader()
+    writer.writerows(rows)
+    return buf.getvalue()
+
+
+def _fmt(value: Any) -> str:
     if value is None:
         return ""
     if isinstance(value, float):
         return "nan" if math.isnan(value) else repr(value)
-    return value
+    return str(value)
 
 
 def read_metrics(path: Path) -> list[dict[str, str]]:

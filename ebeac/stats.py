@@ -76,7 +76,8 @@ def permutation_p_value(x, y, n_max: int = 200_000, seed: int = 0) -> float:
     if math.comb(pooled.size, n) <= n_max:
         splits = (np.array(c) for c in itertools.combinations(range(pooled.size), n))
         values = [u(c) for c in splits]
-    else:
+    else:  # Monte Carlo: (1 + hits) / (1 + draws), never 0 (the observed labelling counts as one draw)
         rng = np.random.default_rng(seed)
         values = [u(rng.permutation(pooled.size)[:n]) for _ in range(n_max)]
+        return float((1 + np.sum(np.asarray(values) >= observed)) / (1 + n_max))
     return float(np.mean(np.asarray(values) >= observed))

@@ -9,7 +9,10 @@ Resume: a finished trial has ``trial.json`` with ``"status": "finished"`` and is
 sweep runs again; an unfinished trial with a checkpoint resumes from it (``Trainer.resume``, exact on
 CPU), one without a checkpoint starts again. A trial that fails is recorded (``"status": "failed"`` and
 the error) and reported; the others go on, and the next run of the sweep retries it, from its last checkpoint
-if it has one (a readable one; else from the start).
+if it has one (a readable one; else from the start: a trial whose checkpoint is corrupt is moved to
+``<sweep_dir>/.discarded/`` first, never deleted). An existing trial must have the grid's configuration: rerunning
+a sweep with other settings for the same trial directories stops with an error naming the keys, except
+``total_steps``, which may grow (finished trials then continue from their last checkpoint to the new total).
 
 Grid choice: ε and the heuristic set only matter to the heuristic learners (``ebeac``, ``ebeac-diayn``);
 ``sac`` and ``diayn`` get one trial per seed. An algo written ``name:eps`` (``ebeac-diayn:0.2``) fixes its
@@ -70,8 +73,8 @@ def expand_heuristics(sets: list[str]) -> list[str]:
             out += [",".join(n for n in names if n != left) for left in names]
             out.append("all")
         else:
-            heuristics.HeuristicSet.parse(item)  # validates; ValueError names the valid ones
-            out.append(item.strip())
+            spec = heuristics.HeuristicSet.parse(item).spec  # validates; ValueError names the valid ones
+            out.append("all" if item.strip() == "all" else spec)  # canonical: "distance, grasp" is "distance,grasp"
     return list(dict.fromkeys(out))
 
 
@@ -117,8 +120,38 @@ def grid(spec: SweepSpec) -> list[tuple[str, TrainConfig]]:
                     cfg.validate()
                 except (TypeError, ValueError) as exc:
                     raise ValueError(f"trial {name}: {exc}") from None
+                if name in trials and trials[name].to_dict() != cfg.to_dict():
+                    raise ValueError(f"two grid points share the trial name {name!r}; make the ε values differ more")
                 trials[name] = cfg
     return list(trials.items())
+
+
+_MAY_DIFFER = ("run_dir", "progress", "device", "tensorboard", "total_steps")
+"""Config keys a trial's ``config.json`` may differ in from the grid (``total_steps`` only upwards)."""
+
+
+def check_existing(name: str, cfg: TrainConfig) -> str:
+    """Compare trial ``name``'s ``config.json`` (if any) with the grid's config: ``"same"``, ``"longer"`` (the grid
+    asks for more ``total_steps``: the trial must run on) or ``"none"``; ``ValueError`` if they differ otherwise."""
+    path = Path(cfg.run_dir) / "config.json"
+    try:
+        old = json.loads(json.dumps(TrainConfig.from_dict(json.loads(path.read_text())).to_dict()))
+    except (OSError, ValueError, TypeError):
+        return "none"  # no usable config.json: the trial starts again or resumes from its checkpoint's copy
+    new = json.loads(json.dumps(cfg.to_dict()))
+    diff = [k for k in sorted(set(old) | set(new)) if k not in _MAY_DIFFER and old.get(k) != new.get(k)]
+    if diff:
+        shown = ", ".join(f"{k}={old.get(k)!r} (sweep: {new.get(k)!r})" for k in diff[:4])
+        raise ValueError(
+            f"trial {name} was run with other settings: {shown}{' ...' if len(diff) > 4 else ''}; give the trial's "
+            f"settings or another --sweep-dir"
+        )
+    if new["total_steps"] < old["total_steps"] and trial_status(Path(cfg.run_dir)) == "finished":
+        raise ValueError(
+            f"trial {name} finished at total_steps={old['total_steps']}, the sweep asks {new['total_steps']}; "
+            f"give total_steps={old['total_steps']} or another --sweep-dir"
+        )
+    return "longer" if new["total_steps"] > old["total_steps"] else "same"
 
 
 def trial_status(run_dir: Path) -> str:
@@ -146,13 +179,15 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
         if (run_dir / "checkpoints" / runio.STATE_FILE).is_file():
             # An interrupted trial, or one that failed (often the machine's fault: a dead worker or raylet): go on
             # from its last checkpoint, which gives exactly the uninterrupted run's result.
+            # A machine error (OSError, MemoryError) propagates: the trial fails, its checkpoint is kept.
+            overrides = {"progress": False, "total_steps": config_dict["total_steps"]}
             try:
-                trainer = Trainer.resume(run_dir, overrides={"progress": False})
+                trainer = Trainer.resume(run_dir, overrides=overrides)
             except runio.CheckpointError as exc:
                 log.warning("trial %s: cannot resume (%s); starting it again", run_dir.name, exc)
         if trainer is None:
             if run_dir.exists():
-                shutil.rmtree(run_dir)  # no usable checkpoint: start it again
+                _discard(run_dir)  # no usable checkpoint: start it again (the old files are kept aside)
             trainer = Trainer(TrainConfig.from_dict(config_dict))
         row = trainer.train()
         record = {"status": "finished", "final": {k: v for k, v in row.items() if isinstance(v, int | float)}}
@@ -164,13 +199,27 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
     return record
 
 
+def _discard(run_dir: Path) -> Path:
+    """Move a trial directory to ``<sweep_dir>/.discarded/<name>-<time>`` (reports skip dot folders)."""
+    target = run_dir.parent / ".discarded" / f"{run_dir.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    k = 1
+    while target.exists():
+        k += 1
+        target = target.with_name(f"{run_dir.name}-{time.strftime('%Y%m%d-%H%M%S')}-{k}")
+    shutil.move(str(run_dir), str(target))
+    log.warning("trial %s: old files moved to %s", run_dir.name, target)
+    return target
+
+
 def run_sweep(spec: SweepSpec, address: str | None = None, dry_run: bool = False) -> dict[str, dict]:
     """Run every unfinished trial of ``spec`` on Ray; returns ``{trial: status record}``."""
     trials = grid(spec)
+    existing = {name: check_existing(name, cfg) for name, cfg in trials}  # ValueError before anything runs
     sweep_dir = Path(spec.sweep_dir)
     sweep_dir.mkdir(parents=True, exist_ok=True)
     runio.write_json(sweep_dir / "sweep.json", dataclasses.asdict(spec))
-    todo = [(n, c) for n, c in trials if trial_status(Path(c.run_dir)) != "finished"]
+    todo = [(n, c) for n, c in trials if trial_status(Path(c.run_dir)) != "finished" or existing[n] == "longer"]
     todo_names = {n for n, _ in todo}
     results: dict[str, dict] = {n: {"status": "finished", "skipped": True} for n, _ in trials if n not in todo_names}
     log.info("sweep %s: %d trials, %d finished, %d to run", sweep_dir, len(trials), len(results), len(todo))
@@ -193,7 +242,10 @@ def run_sweep(spec: SweepSpec, address: str | None = None, dry_run: bool = False
                 record = ray.get(done[0])
             except Exception as exc:  # the task itself died (worker crash)
                 record = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
-                runio.write_json(sweep_dir / name / STATUS_FILE, record)
+                if trial_status(sweep_dir / name) == "finished":  # it died after recording its result
+                    record = json.loads((sweep_dir / name / STATUS_FILE).read_text())
+                else:
+                    runio.write_json(sweep_dir / name / STATUS_FILE, record)
             results[name] = record
             log.info("trial %s: %s %s", name, record["status"], record.get("error", ""))
     except KeyboardInterrupt:
@@ -207,12 +259,43 @@ def run_sweep(spec: SweepSpec, address: str | None = None, dry_run: bool = False
 
 
 def load_spec_file(path: str) -> dict[str, Any]:
+    """A YAML or TOML sweep file as a mapping (``ValueError`` naming the file on a syntax error)."""
     text = Path(path).read_text()
-    if path.endswith(".toml"):
-        return tomllib.loads(text)
-    import yaml
+    try:
+        if path.endswith(".toml"):
+            data = tomllib.loads(text)
+        else:
+            import yaml
 
-    return yaml.safe_load(text) or {}
+            try:
+                data = yaml.safe_load(text) or {}
+            except yaml.YAMLError as exc:
+                raise ValueError(str(exc).replace("\n", " ")) from None
+    except (ValueError, tomllib.TOMLDecodeError) as exc:
+        raise ValueError(f"{path}: not valid {'TOML' if path.endswith('.toml') else 'YAML'}: {exc}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: a sweep file is a mapping of SweepSpec fields, got {type(data).__name__}")
+    return data
+
+
+GRID_KEYS = {"algo": "--algos", "epsilon": "--epsilons", "seed": "--seeds", "heuristics": "--heuristics",
+             "run_dir": "--sweep-dir"}  # fmt: skip
+"""TrainConfig fields the grid sets for every trial (and the options that set them)."""
+
+
+def _as_list(data: dict[str, Any], key: str, kind: type, example: str) -> None:
+    """Normalise ``data[key]`` to a list of ``kind`` (a scalar becomes a one-element list; a comma string of algos
+    is split); ``ValueError`` saying what is valid otherwise."""
+    value = data.get(key)
+    if value is None:
+        return
+    if isinstance(value, str) and key == "algos":
+        value = value.split(",")
+    if isinstance(value, kind | int | float | str) and not isinstance(value, list):
+        value = [value]
+    if not isinstance(value, list) or not all(isinstance(v, kind) and not isinstance(v, bool) for v in value):
+        raise ValueError(f"{key} must be a list of {kind.__name__}s, e.g. {example}; got {data[key]!r}")
+    data[key] = value
 
 
 def _parse_value(text: str) -> Any:
@@ -236,14 +319,28 @@ def build_spec(args: argparse.Namespace) -> SweepSpec:
         data["epsilons"] = [float(x) for x in args.epsilons.split(",")]
     if args.seeds:
         data["seeds"] = [int(x) for x in args.seeds.split(",")]
-    if isinstance(data.get("seeds"), int):
+    if isinstance(data.get("seeds"), int) and not isinstance(data["seeds"], bool):
         data["seeds"] = list(range(data["seeds"]))
+    _as_list(data, "algos", str, "[sac, ebeac:0.1]")
+    _as_list(data, "heuristics", str, '["distance,alignment,grasp", all]')
+    _as_list(data, "seeds", int, "[0, 1, 2]")
+    if isinstance(data.get("epsilons"), list):
+        data["epsilons"] = [float(e) if isinstance(e, int) and not isinstance(e, bool) else e for e in data["epsilons"]]
+    _as_list(data, "epsilons", float, "[0.1, 0.2]")
+    if any(s < 0 for s in data.get("seeds") or []):
+        raise ValueError(f"seeds must be >= 0, got {data['seeds']}")
+    if not isinstance(data.get("config") or {}, dict):
+        raise ValueError(f"config must be a mapping of TrainConfig fields, got {data['config']!r}")
     config = dict(data.get("config") or {})
     for item in args.set or []:
         key, sep, value = item.partition("=")
         if not sep:
             raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
         config[key.replace("-", "_")] = _parse_value(value)
+    grid_keys = sorted(set(config) & set(GRID_KEYS))
+    if grid_keys:
+        options = ", ".join(f"{k} by {GRID_KEYS[k]}" for k in grid_keys)
+        raise ValueError(f"the grid sets {', '.join(grid_keys)} for every trial: give {options}, not --set/config")
     data["config"] = config
     if args.sweep_dir:
         data["sweep_dir"] = args.sweep_dir
@@ -261,7 +358,8 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt(f"signal {signum}")
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The ``ebeac-sweep`` command line (:func:`build_spec` reads its result)."""
     parser = argparse.ArgumentParser(prog="ebeac-sweep", description="Run a grid of training runs on Ray.")
     parser.add_argument("sweep_file", nargs="?", help="YAML or TOML sweep file (keys: SweepSpec fields)")
     parser.add_argument("--algos", help="comma list, e.g. sac,diayn,ebeac:0.1,ebeac-diayn:0.2")
@@ -273,7 +371,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cpus-per-trial", type=float, help="Ray CPUs per trial (default 1)")
     parser.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
     parser.add_argument("--dry-run", action="store_true", help="list the trials and their status, run nothing")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     previous = {}
     if threading.current_thread() is threading.main_thread():
@@ -290,7 +392,8 @@ def main(argv: list[str] | None = None) -> int:
 def _run(args: argparse.Namespace) -> int:
     try:
         spec = build_spec(args)
-        grid(spec)
+        for name, cfg in grid(spec):
+            check_existing(name, cfg)
     except (ValueError, OSError) as exc:
         print(f"ebeac-sweep: error: {exc}", file=sys.stderr)
         return 2

@@ -6,14 +6,22 @@ episode still running at a segment's end is cut there, its last transition store
 truncation, so the critic bootstraps through it, like a time limit). The checkpoint is written at the segment
 boundary, after evaluation, with every other piece of state: networks, optimizers, log-temperatures, counters,
 torch RNG, the trainer's numpy generator (ε-draws of m, skills, warm-up actions), the replay buffer and its
-generator. Simulator state never needs saving, so ``--resume`` reproduces an uninterrupted run exactly on CPU.
+generator. Simulator state never needs saving, so ``--resume`` reproduces an uninterrupted run exactly on CPU
+(a seeded reset also clears the heuristics' IK warm-start cache, so z never depends on a previous segment).
+
+Crash safety: checkpoints are written to a temporary file, fsynced and renamed; ``agent.pt`` before ``state.pt``,
+so the resumable state is never ahead of the agent file. The checkpoint records the metrics rows written so far,
+and a resume rewrites ``metrics.csv`` (atomically) to exactly those. A run directory is locked (``.lock``, an
+advisory ``flock``) while a trainer uses it: a second run or resume into it stops with a one-line error.
 """
 
 from __future__ import annotations
 
 import collections
+import json
 import logging
 import math
+import os
 import time
 from collections.abc import Callable
 from datetime import datetime
@@ -68,6 +76,49 @@ def default_run_dir(config: TrainConfig) -> Path:
     return Path("runs") / f"{config.algo}-{env}-s{config.seed}-{datetime.now():%Y%m%d-%H%M%S}"
 
 
+def _claim_new_dir(base: Path) -> Path:
+    """Create ``base`` (or ``base-2``, ``base-3``, ... if taken): two runs started in one second get two folders."""
+    base.parent.mkdir(parents=True, exist_ok=True)
+    for k in range(1, 1000):
+        path = base if k == 1 else base.with_name(f"{base.name}-{k}")
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            continue
+    raise runio.UserInputError(f"{base}: 999 run directories of that name already exist; give --run-dir")
+
+
+class RunDirLock:
+    """An exclusive advisory lock (``flock``) on ``run_dir/.lock``, held while a trainer writes the run.
+
+    Released by :meth:`release` or when the process dies (a killed run leaves no stale lock). Where ``flock`` is
+    unavailable (not POSIX) it does nothing.
+    """
+
+    def __init__(self, run_dir: Path) -> None:
+        self.fd: int | None = None
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX
+            return
+        run_dir.mkdir(parents=True, exist_ok=True)
+        fd = os.open(run_dir / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise runio.UserInputError(
+                f"{run_dir} is in use by another training process (or resume); wait for it or use a new --run-dir"
+            ) from None
+        self.fd = fd
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)  # closing the descriptor releases the flock
+            self.fd = None
+
+
 class Trainer:
     """Trains one agent. ``Trainer(config).train()`` or ``Trainer.resume(run_dir).train()``.
 
@@ -91,9 +142,16 @@ class Trainer:
         torch.set_float32_matmul_precision(config.matmul_precision)
         check_env_id(config.env_id)
         self.heuristic_names = parse_heuristics(config.effective_heuristics)
-        self.run_dir = Path(config.run_dir) if config.run_dir else default_run_dir(config)
+        if config.run_dir:
+            self.run_dir = Path(config.run_dir)
+            if self.run_dir.exists() and not self.run_dir.is_dir():
+                raise runio.UserInputError(f"--run-dir {self.run_dir} is a file; give a folder")
+        else:
+            self.run_dir = _claim_new_dir(default_run_dir(config))
         config.run_dir = str(self.run_dir)
+        self.lock = RunDirLock(self.run_dir)
         if _state is None and (self.run_dir / "checkpoints" / runio.STATE_FILE).exists():
+            self.lock.release()
             raise runio.UserInputError(
                 f"{self.run_dir} already holds a run; use --resume {self.run_dir} or a new --run-dir"
             )
@@ -128,6 +186,8 @@ class Trainer:
         self.counters: dict[str, Any] = {"env_steps": 0, "episodes": 0, "updates": 0, "segment": 0, "wall_s": 0.0}
         self.owed_updates = 0.0
         self.recent: collections.deque[tuple[float, float]] = collections.deque(maxlen=20)
+        self.metric_rows: list[dict[str, str]] | None = None  # a resumed run's metrics rows (from its checkpoint)
+        self.metrics: runio.MetricsCSV | None = None
         self.resumed = _state is not None
         if _state is not None:
             self._load_state(_state)
@@ -139,14 +199,31 @@ class Trainer:
     def resume(
         cls, run_dir: str | Path, overrides: dict[str, Any] | None = None, on_update: UpdateHook | None = None
     ) -> Trainer:
-        """Continue a run from ``checkpoints/state.pt``; ``overrides`` may change ``total_steps``, ``device``,
-        ``progress`` and ``tensorboard``; ``algo``/``env_id``/``heuristics`` must match the checkpoint."""
+        """Continue a run from ``checkpoints/state.pt``; ``overrides`` may change ``total_steps`` (not below the
+        checkpoint's env step), ``device``, ``progress`` and ``tensorboard``; ``algo``/``env_id``/``heuristics`` must
+        match the checkpoint. ``config.json`` must agree with the configuration the checkpoint records (else a
+        :class:`~ebeac.runio.CheckpointError` names the keys); a missing or corrupt ``config.json`` is rebuilt
+        from the checkpoint."""
         run_dir = Path(run_dir)
-        data = runio.read_config(run_dir)
+        if not run_dir.is_dir():
+            raise runio.CheckpointError(f"{run_dir}: not a run directory (--resume takes the run's folder)")
         path = run_dir / "checkpoints" / runio.STATE_FILE
+        try:
+            data = runio.read_config(run_dir)
+        except runio.CheckpointError:
+            data = None
         if not path.is_file():
+            runio.read_config(run_dir)  # says what is wrong with the folder, if anything
             raise runio.CheckpointError(f"{run_dir}: no checkpoint {path} to resume from")
         state = runio.load_checkpoint(path)
+        saved = state.get("config")
+        if data is None:
+            if not isinstance(saved, dict):
+                runio.read_config(run_dir)  # raises: config.json unusable and the checkpoint has no copy
+            log.warning(
+                "%s: config.json missing or corrupt; using the configuration recorded in the checkpoint", run_dir
+            )
+            data = dict(saved)
         overrides = dict(overrides or {})
         allowed = {"total_steps", "device", "progress", "tensorboard", "algo", "env_id", "heuristics"}
         bad = sorted(set(overrides) - allowed)
@@ -154,6 +231,8 @@ class Trainer:
             raise runio.UserInputError(
                 f"cannot change {', '.join(bad)} when resuming; allowed: {', '.join(sorted(allowed))}"
             )
+        if isinstance(saved, dict):
+            _check_same_config(data, saved, ignore=allowed | {"run_dir"}, where=run_dir)
         data.update(overrides)
         data["run_dir"] = str(run_dir)
         try:
@@ -161,6 +240,12 @@ class Trainer:
         except (TypeError, ValueError) as exc:
             raise runio.CheckpointError(f"{run_dir}/config.json: {exc}") from None
         runio.check_compatible(state["meta"], str(config.algo), str(config.env_id), config.effective_heuristics, path)
+        done = int(state["meta"].get("env_steps", 0))
+        if isinstance(config.total_steps, int) and config.total_steps < done:
+            raise runio.UserInputError(
+                f"{run_dir}: the checkpoint is at env step {done}; --total-steps must be >= {done}, got "
+                f"{config.total_steps}"
+            )
         return cls(config, on_update=on_update, _state=state)
 
     def _meta(self) -> dict[str, Any]:
@@ -190,6 +275,7 @@ class Trainer:
                 "counters": dict(self.counters),
                 "owed_updates": self.owed_updates,
                 "recent": list(self.recent),
+                "metrics": list(self.metrics.rows) if self.metrics is not None else [],
             },
             "rng": {
                 "numpy": self.rng.bit_generator.state,
@@ -197,14 +283,15 @@ class Trainer:
                 "cuda": torch.cuda.get_rng_state_all() if self.device.type == "cuda" else [],
             },
         }
-        runio.save_checkpoint(ckpt / runio.STATE_FILE, state)
         agent_only = {
             "format": runio.CHECKPOINT_FORMAT,
             "meta": meta,
             "config": config,
             "agent": {"modules": full["modules"]},
         }
+        # agent.pt first: a kill between the two leaves state.pt behind (that segment is redone), never ahead.
         runio.save_checkpoint(ckpt / runio.AGENT_FILE, agent_only)
+        runio.save_checkpoint(ckpt / runio.STATE_FILE, state)
 
     def _load_state(self, state: dict) -> None:
         try:
@@ -213,6 +300,8 @@ class Trainer:
             self.counters.update(state["trainer"]["counters"])
             self.owed_updates = float(state["trainer"]["owed_updates"])
             self.recent.extend(tuple(x) for x in state["trainer"]["recent"])
+            rows = state["trainer"].get("metrics")  # absent in checkpoints written before it was recorded
+            self.metric_rows = [dict(r) for r in rows] if rows is not None else None
             self.rng.bit_generator.state = state["rng"]["numpy"]
             torch.set_rng_state(state["rng"]["torch"])
             if self.device.type == "cuda" and state["rng"]["cuda"]:
@@ -227,17 +316,27 @@ class Trainer:
         from tqdm.auto import tqdm
 
         cfg, c = self.config, self.counters
+        # On resume, drop events written after the checkpoint (steps > its env step; the episode that ended exactly at
+        # the checkpoint's step was logged before it and stays).
         writer = (
-            SummaryWriter(str(self.run_dir), purge_step=c["env_steps"] if self.resumed else None)
+            SummaryWriter(str(self.run_dir), purge_step=c["env_steps"] + 1 if self.resumed else None)
             if cfg.tensorboard
             else None
         )
-        metrics = runio.MetricsCSV(self.run_dir / "metrics.csv", resume_at=c["env_steps"] if self.resumed else None)
+        metrics_path = self.run_dir / "metrics.csv"
+        rows = self.metric_rows
+        if self.resumed and rows is None:
+            rows = runio.recover_metrics(metrics_path, c["env_steps"])
+        metrics = self.metrics = runio.MetricsCSV(metrics_path, rows=rows if self.resumed else None)
         bar = tqdm(
             total=cfg.total_steps, initial=c["env_steps"], unit="step", disable=not cfg.progress, dynamic_ncols=True
         )
         row: dict[str, float] = {}
         try:
+            if self.resumed and c["env_steps"] >= cfg.total_steps:
+                # Nothing left to train: make agent.pt and the records match the checkpoint, report its last row.
+                self._save()
+                row = _parse_row(metrics.rows[-1]) if metrics.rows else {}
             while c["env_steps"] < cfg.total_steps:
                 boundary = min((c["env_steps"] // cfg.eval_every + 1) * cfg.eval_every, cfg.total_steps)
                 t0 = time.perf_counter()
@@ -275,6 +374,14 @@ class Trainer:
         self.close()
 
     def close(self) -> None:
+        try:
+            self._close_envs()
+        finally:
+            lock = getattr(self, "lock", None)
+            if lock is not None:
+                lock.release()
+
+    def _close_envs(self) -> None:
         self.envs.close()
         if self.pool is not None:
             self.pool.close()
@@ -456,9 +563,14 @@ class Trainer:
     def _check_finite(self) -> None:
         if bool(self.agent.nonfinite):
             c = self.counters
+            ckpt = self.run_dir / "checkpoints" / runio.STATE_FILE
+            where = (
+                f"the last good checkpoint {ckpt} is intact"
+                if ckpt.is_file()
+                else "no checkpoint was written (it happens before the first evaluation)"
+            )
             raise NonFiniteLossError(
-                f"non-finite loss by env step {c['env_steps']} (update {c['updates']}); training stopped; "
-                f"the last good checkpoint in {self.run_dir / 'checkpoints'} is intact"
+                f"non-finite loss by env step {c['env_steps']} (update {c['updates']}); training stopped; {where}"
             )
 
     def _evaluate(self, seg: dict[str, Any], seg_wall: float) -> dict[str, float]:
@@ -529,3 +641,35 @@ def _tb_tag(key: str) -> str:
     if "loss" in key:
         return "losses/" + key
     return "charts/" + key
+
+
+def _check_same_config(current: dict[str, Any], saved: dict[str, Any], ignore: set[str], where: Path) -> None:
+    """Raise :class:`~ebeac.runio.CheckpointError` if ``config.json`` and the checkpoint's config differ outside
+    ``ignore`` (both normalised through :class:`TrainConfig` and JSON, so defaults and tuples compare equal)."""
+
+    def normal(data: dict[str, Any]) -> dict[str, Any]:
+        try:
+            return json.loads(json.dumps(TrainConfig.from_dict(dict(data)).to_dict()))
+        except (TypeError, ValueError) as exc:
+            raise runio.CheckpointError(f"{where}: unreadable configuration ({exc})") from None
+
+    a, b = normal(current), normal(saved)
+    diff = [k for k in sorted(set(a) | set(b)) if k not in ignore and a.get(k) != b.get(k)]
+    if diff:
+        shown = ", ".join(f"{k}={a.get(k)!r} (checkpoint: {b.get(k)!r})" for k in diff[:4])
+        raise runio.CheckpointError(
+            f"{where}/config.json differs from the configuration its checkpoint was trained with: {shown}"
+            f"{' ...' if len(diff) > 4 else ''}; restore it, or start a new run"
+        )
+
+
+def _parse_row(row: dict[str, str]) -> dict[str, float]:
+    """A metrics row read back as numbers (as :meth:`Trainer.train` returns it); unparsable fields are left out."""
+    out: dict[str, float] = {}
+    for key, text in row.items():
+        try:
+            value = float(text)
+        except (TypeError, ValueError):
+            continue
+        out[key] = int(value) if key in ("env_steps", "episodes", "updates") and value.is_integer() else value
+    return out

@@ -46,6 +46,13 @@ class HeuristicObservation(gym.ObservationWrapper, gym.utils.RecordConstructorAr
         )
         log.debug("heuristics %s: dim %d", hs.spec, hs.dim)
 
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Reset the env; a seeded reset also clears the IK warm-start cache, so that z in an episode begun with
+        a seed does not depend on what the process computed before (exact resume at segment boundaries)."""
+        if seed is not None:
+            self.heuristic_set.kin.ik_cache.clear()
+        return super().reset(seed=seed, options=options)
+
     def observation(self, observation: np.ndarray) -> dict[str, np.ndarray]:
         hs = self.heuristic_set
         z = hs(observation)

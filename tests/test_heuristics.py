@@ -351,6 +351,33 @@ def test_wrapper_single_env(kin):
         HeuristicObservation(gym.make("drake_env/Reach-v0"), "distance,nope")
 
 
+def test_a_seeded_reset_starts_the_ik_cache_afresh():
+    """z of an episode begun with a seed does not depend on the process's past (exact resume): a seeded reset clears
+    the IK warm starts, so the same seeded episode gives bit-identical z in a used and in a fresh wrapper."""
+
+    def episode(env, seed):
+        zs = [env.reset(seed=seed)[0]["heuristic"]]
+        assert env.heuristic_set.kin.ik_cache.hits == 0  # nothing left from earlier episodes
+        env.action_space.seed(seed)
+        for _ in range(4):
+            zs.append(env.step(env.action_space.sample())[0]["heuristic"])
+        return np.stack(zs)
+
+    def make():
+        return HeuristicObservation(gym.make("drake_env/PickAndLift-v0", max_episode_steps=10), "reachability,plan")
+
+    used, fresh = make(), make()
+    try:
+        first = episode(used, 3)
+        assert used.heuristic_set.kin.ik_cache.hits > 0  # the cache was used within the episode
+        episode(used, 4)
+        np.testing.assert_array_equal(episode(used, 3), first)
+        np.testing.assert_array_equal(episode(fresh, 3), first)
+    finally:
+        used.close()
+        fresh.close()
+
+
 @pytest.mark.parametrize("vector_cls", [gym.vector.SyncVectorEnv, gym.vector.AsyncVectorEnv])
 def test_wrapper_in_vector_envs(kin, vector_cls):
     venv = vector_cls([_wrapped, _wrapped], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)

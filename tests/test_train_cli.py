@@ -120,6 +120,14 @@ def _error_line(capsys) -> str:
         (["--matmul-precision", "low"], "valid: highest, high, medium"),
         (["--collectors", "2", "--num-envs", "2"], "replaces num_envs > 1 and overlap"),
         (["--collectors", "-1"], "need collectors >= 0"),
+        (["--actor-lr", "-1"], "actor_lr must be > 0"),
+        (["--critic-lr", "nan"], "critic_lr must be a finite number"),
+        (["--seed", "-1"], "need seed >= 0"),
+        (["--eval-seed-offset", "-1000000"], "seed + eval_seed_offset >= 0"),
+        (["--utd", "inf"], "utd must be a finite number"),
+        (["--init-temperature", "nan"], "init_temperature must be a finite number"),
+        (["--target-entropy", "nan"], "target_entropy must be a finite number"),
+        (["--run-dir", "/dev/null"], "is a file; give a folder"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(fake_heuristics, tmp_path, capsys, flags, needle):
@@ -151,6 +159,10 @@ def test_bad_checkpoints_exit_2(fake_heuristics, tmp_path, capsys):
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
     assert evaluate.main([str(tmp_path / "junk.pt")]) == 2
     assert "corrupt" in _error_line(capsys)
+    assert evaluate.main([str(tmp_path / "junk.pt"), "--device", "bogus"]) == 2
+    assert "bad --device 'bogus'" in _error_line(capsys)
+    assert evaluate.main([str(tmp_path / "junk.pt"), "--seed", "-5"]) == 2
+    assert "--seed must be >= 0" in _error_line(capsys)
 
 
 def test_non_finite_loss_stops_and_keeps_last_good_checkpoint(fake_heuristics, tmp_path, capsys):

@@ -1,0 +1,276 @@
+"""Kills, torn files, edited configs and concurrent runs: no checkpoint, metrics file or trial is lost or mixed up."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from ebeac import cli, runio, sweep, train
+from ebeac.config import TrainConfig
+from ebeac.runio import read_metrics
+from ebeac.sweep import main as sweep_main
+
+WALL_CLOCK = {"wall_s", "env_steps_per_s", "updates_per_s"}
+TINY = [
+    "--env", "ebeac_test/Count-v0", "--heuristics", "norm,first", "--learning-starts", "50", "--eval-every", "60",
+    "--eval-episodes", "1", "--batch-size", "16", "--hidden", "16", "--no-progress", "--algo", "ebeac",
+]  # fmt: skip
+
+
+def _train(tmp_path, name: str, *extra: str) -> tuple[int, str]:
+    run_dir = tmp_path / name
+    return cli.main([*TINY, "--run-dir", str(run_dir), *extra]), str(run_dir)
+
+
+def _rows(run_dir: str) -> list[dict[str, str]]:
+    return [{k: v for k, v in r.items() if k not in WALL_CLOCK} for r in read_metrics(f"{run_dir}/metrics.csv")]
+
+
+def _error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    return err
+
+
+@pytest.fixture
+def whole(fake_heuristics, tmp_path):
+    """An uninterrupted 240-step run (4 evaluations) to compare interrupted ones with."""
+    rc, run_dir = _train(tmp_path, "whole", "--total-steps", "240")
+    assert rc == 0 and len(_rows(run_dir)) == 4
+    return run_dir
+
+
+@pytest.mark.parametrize("damage", ["emptied", "torn", "deleted", "rows past the checkpoint"])
+def test_resume_rebuilds_metrics_csv_from_the_checkpoint(whole, tmp_path, damage):
+    """A kill while metrics.csv was being rewritten (0 bytes), a torn last line, a lost file, or rows appended after
+    the checkpoint: the resumed run ends with exactly the uninterrupted run's rows."""
+    rc, part = _train(tmp_path, "part", "--total-steps", "120")
+    assert rc == 0
+    path = f"{part}/metrics.csv"
+    text = open(path).read()
+    if damage == "emptied":
+        open(path, "w").close()
+    elif damage == "torn":
+        open(path, "w").write(text[: text.rindex("\n", 0, len(text) - 1) + 4])  # the last row cut after 3 chars
+    elif damage == "deleted":
+        os.remove(path)
+    else:
+        open(path, "a").write(text.splitlines()[-1].replace("120,", "180,", 1) + "\n")
+    assert cli.main(["--resume", part, "--total-steps", "240", "--no-progress"]) == 0
+    assert _rows(part) == _rows(whole)
+
+
+def test_a_kill_between_the_two_checkpoint_files_loses_nothing(whole, tmp_path, monkeypatch):
+    """agent.pt is written before state.pt: killed between them at step 180, the run resumes from 120 and ends as the
+    uninterrupted one, agent.pt included; a resume with nothing left to do rewrites a stale agent.pt."""
+    save, calls = runio.save_checkpoint, []
+
+    def killed_at_180(path, payload):
+        calls.append((path.name, payload["meta"]["env_steps"]))
+        if calls[-1] == ("state.pt", 180):
+            raise KeyboardInterrupt("killed")
+        save(path, payload)
+
+    monkeypatch.setattr(runio, "save_checkpoint", killed_at_180)
+    with pytest.raises(KeyboardInterrupt):
+        _train(tmp_path, "part", "--total-steps", "240")
+    assert calls[-2:] == [("agent.pt", 180), ("state.pt", 180)]
+    monkeypatch.setattr(runio, "save_checkpoint", save)
+    part = str(tmp_path / "part")
+    state = torch.load(f"{part}/checkpoints/state.pt", weights_only=True)
+    agent = torch.load(f"{part}/checkpoints/agent.pt", weights_only=True)
+    assert state["meta"]["env_steps"] == 120 and agent["meta"]["env_steps"] == 180
+    assert cli.main(["--resume", part, "--no-progress"]) == 0
+    assert _rows(part) == _rows(whole)
+    whole_agent = torch.load(f"{whole}/checkpoints/agent.pt", weights_only=True)["agent"]["modules"]
+    for key, value in torch.load(f"{part}/checkpoints/agent.pt", weights_only=True)["agent"]["modules"].items():
+        assert torch.equal(value, whole_agent[key]), key
+
+    # A stale agent.pt (from 120 steps) beside a finished state.pt: resuming rewrites it and reports the last row.
+    runio.save_checkpoint(
+        f := tmp_path / "part" / "checkpoints" / "agent.pt", {**agent, "meta": {**agent["meta"], "env_steps": 120}}
+    )
+    row = train.Trainer.resume(part, overrides={"progress": False}).train()
+    assert row["env_steps"] == 240 and row["eval_headline_success"] == float(_rows(whole)[-1]["eval_headline_success"])
+    assert torch.load(f, weights_only=True)["meta"]["env_steps"] == 240
+
+
+def test_resume_refuses_an_edited_config_and_rebuilds_a_lost_one(fake_heuristics, tmp_path, capsys):
+    rc, run_dir = _train(tmp_path, "run", "--total-steps", "60")
+    assert rc == 0
+    config_path = f"{run_dir}/config.json"
+    original = json.loads(open(config_path).read())
+    runio.write_json(tmp_path / "run" / "config.json", {**original, "gamma": 0.5, "batch_size": 64})
+    capsys.readouterr()
+    assert cli.main(["--resume", run_dir, "--total-steps", "120"]) == 2
+    err = _error_line(capsys)
+    assert "differs from the configuration its checkpoint" in err and "batch_size=64" in err and "gamma=0.5" in err
+    open(config_path, "w").close()  # a config.json lost in a crash: rebuilt from the checkpoint's copy
+    assert cli.main(["--resume", run_dir, "--total-steps", "120", "--no-progress"]) == 0
+    rebuilt = json.loads(open(config_path).read())
+    assert rebuilt == {**original, "total_steps": 120, "progress": False}
+    assert cli.main(["--resume", run_dir, "--total-steps", "60"]) == 2
+    assert "--total-steps must be >= 120" in _error_line(capsys)
+    assert cli.main(["--resume", f"{run_dir}/checkpoints/state.pt"]) == 2
+    assert "not a run directory" in _error_line(capsys)
+
+
+def test_a_run_directory_in_use_is_refused_and_default_names_never_collide(fake_heuristics, tmp_path, capsys):
+    lock = train.RunDirLock(tmp_path / "busy")
+    try:
+        rc, _ = _train(tmp_path, "busy", "--total-steps", "60")
+        assert rc == 2 and "in use by another training process" in _error_line(capsys)
+    finally:
+        lock.release()
+    assert _train(tmp_path, "busy", "--total-steps", "60")[0] == 0  # released: free again
+    os.chdir(tmp_path)
+    config = dict(algo="sac", env_id="ebeac_test/Count-v0", total_steps=60, progress=False, tensorboard=False)
+    first = train.Trainer(TrainConfig(**config))
+    second = train.Trainer(TrainConfig(**config))  # the same second: a "-2" folder, not the first one's
+    try:
+        assert first.run_dir != second.run_dir and second.run_dir.name.startswith(first.run_dir.name)
+    finally:
+        first.close()
+        second.close()
+
+
+def _sweep_args(sweep_dir, *extra):
+    return [
+        "--algos", "sac", "--seeds", "0", "--sweep-dir", str(sweep_dir), "--set", "env_id=ebeac_test/Count-v0",
+        "--set", "total_steps=120", "--set", "eval_every=60", "--set", "learning_starts=50", "--set", "hidden=16",
+        "--set", "batch_size=16", "--set", "eval_episodes=1", "--set", "tensorboard=false", *extra,
+    ]  # fmt: skip
+
+
+def test_a_sweep_refuses_other_settings_for_its_trials_and_runs_on_to_a_longer_budget(tmp_path, capsys):
+    sweep_dir = tmp_path / "s"
+    name = "sac-s0"
+    record = sweep.run_trial(sweep.grid(sweep.build_spec(_parse(_sweep_args(sweep_dir))))[0][1].to_dict(), 1)
+    assert record["status"] == "finished" and record["final"]["env_steps"] == 120
+    capsys.readouterr()
+    assert sweep_main([*_sweep_args(sweep_dir, "--set", "gamma=0.5"), "--dry-run"]) == 2
+    err = _error_line(capsys)
+    assert f"trial {name} was run with other settings: gamma=0.98 (sweep: 0.5)" in err
+    assert sweep_main([*_sweep_args(sweep_dir, "--set", "total_steps=60"), "--dry-run"]) == 2
+    assert "finished at total_steps=120" in _error_line(capsys)
+    assert sweep_main([*_sweep_args(sweep_dir), "--dry-run"]) == 0
+    assert "skipped: already finished" in capsys.readouterr().out
+    # A longer budget: the finished trial goes on from its checkpoint (run here without Ray, as a worker would).
+    spec = sweep.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=240")))
+    (trial,) = sweep.grid(spec)
+    assert sweep.check_existing(*trial) == "longer"
+    assert sweep.run_trial(trial[1].to_dict(), 1)["final"]["env_steps"] == 240
+    assert [int(r["env_steps"]) for r in read_metrics(sweep_dir / name / "metrics.csv")] == [60, 120, 180, 240]
+
+
+def _parse(argv):
+    return sweep.build_parser().parse_args(argv)
+
+
+def test_a_sweep_keeps_checkpoints_it_cannot_read(tmp_path, monkeypatch):
+    """A machine error reading a checkpoint fails the trial and keeps its files; a corrupt checkpoint is moved to
+    .discarded/ (reports skip it) and the trial starts again."""
+    sweep_dir = tmp_path / "s"
+    cfg = sweep.grid(sweep.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=60"))))[0][1].to_dict()
+    assert sweep.run_trial(cfg, 1)["status"] == "finished"
+    cfg["total_steps"] = 120
+    state = sweep_dir / "sac-s0" / "checkpoints" / "state.pt"
+    before = state.read_bytes()
+
+    def eio(*args, **kwargs):
+        raise OSError(5, "Input/output error")
+
+    monkeypatch.setattr(torch, "load", eio)
+    record = sweep.run_trial(cfg, 1)
+    assert record["status"] == "failed" and "Input/output error" in record["error"]
+    assert state.read_bytes() == before
+    monkeypatch.undo()
+    state.write_bytes(before[:100] + b"\x00garbage" * 64)
+    assert sweep.run_trial(cfg, 1)["status"] == "finished"
+    (discarded,) = (sweep_dir / ".discarded").iterdir()
+    assert discarded.name.startswith("sac-s0-") and (discarded / "metrics.csv").is_file()
+    from ebeac.report import find_runs
+
+    assert find_runs([sweep_dir]) == [sweep_dir / "sac-s0"]
+
+
+@pytest.mark.parametrize(
+    "argv, text, needle",
+    [
+        (["--set", "seed=3"], None, "the grid sets seed for every trial: give seed by --seeds"),
+        (["--set", "epsilon=0.3"], None, "give epsilon by --epsilons"),
+        (["--set", "total_steps=abc"], None, "total_steps must be an integer, got 'abc'"),
+        (["--seeds", "-1"], None, "seeds must be >= 0"),
+        ([], "algos: [sac\nseeds: [0", "not valid YAML"),
+        ([], "algos: sac\nepsilons: 0.3\nheuristics: distance,grasp\n", None),
+        ([], "algos: [sac]\nheuristics: {a: 1}\n", "heuristics must be a list of strs"),
+    ],
+)
+def test_bad_sweep_specs_exit_2_with_one_line(tmp_path, capsys, argv, text, needle):
+    files = []
+    if text is not None:
+        (tmp_path / "spec.yaml").write_text(text)
+        files = [str(tmp_path / "spec.yaml")]
+    rc = sweep_main([*files, *argv, "--sweep-dir", str(tmp_path / "s"), "--dry-run"])
+    if needle is None:  # scalars where lists are expected are read as one-element lists
+        assert rc == 0
+        return
+    assert rc == 2
+    assert needle in _error_line(capsys)
+
+
+def test_heuristic_sets_are_canonical_in_trial_names(tmp_path, capsys):
+    argv = ["--algos", "ebeac", "--heuristics", "distance, grasp", "distance,grasp", "--seeds", "0"]
+    assert sweep_main([*argv, "--sweep-dir", str(tmp_path / "s"), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("ebeac-eps0.1-distance+grasp-s0") == 1 and "0 of 1 trials finished" in out
+
+
+def test_a_resumed_run_logs_every_training_episode_once(whole, tmp_path):
+    """TensorBoard events past the checkpoint are purged on resume, the episode ending at its step is kept."""
+    from ebeac.report import training_returns
+
+    rc, part = _train(tmp_path, "part", "--total-steps", "180")
+    assert rc == 0
+    assert cli.main(["--resume", part, "--total-steps", "240", "--no-progress"]) == 0
+    (steps_w, returns_w), (steps_p, returns_p) = training_returns(Path(whole)), training_returns(Path(part))
+    assert 180 in steps_w  # an episode ended exactly at the checkpoint's step (logged before the checkpoint)
+    assert steps_p.tolist() == steps_w.tolist() and returns_p.tolist() == returns_w.tolist()
+
+
+def test_p_values_decide_unrounded_and_the_monte_carlo_one_is_never_zero():
+    from ebeac.report import PValue, _verdict
+    from ebeac.stats import permutation_p_value
+
+    a, b = [0.2, 0.4, 0.5, 0.6], [0.0, 0.1, 0.1, 0.1, 0.2, 0.2, 0.3, 0.5, 0.5]
+    p = permutation_p_value(a, b)
+    assert p == pytest.approx(36 / 715)  # enumerated by hand: 36 of the C(13, 4) = 715 relabellings
+    row = {"p_value_a_better": PValue(p), "p_value_b_better": PValue(permutation_p_value(b, a))}
+    assert row["p_value_a_better"] == 0.05 and str(row["p_value_a_better"]) == "0.05"  # shown rounded
+    assert _verdict([row]) == "not established"  # 0.0503 > 0.05
+    assert _verdict([{**row, "p_value_a_better": PValue(0.05)}]) == "supported"
+    far = permutation_p_value(np.arange(12.0) + 100, np.arange(12.0), n_max=999)  # C(24, 12) > 999: sampled
+    assert far == pytest.approx(1 / 1000)
+
+
+def test_a_report_refuses_a_run_given_twice(tmp_path, capsys):
+    import shutil
+
+    from ebeac.report import report_main
+
+    for seed in (0, 1):
+        d = tmp_path / "a" / f"sac-s{seed}"
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(json.dumps({"algo": "sac", "seed": seed, "env_id": "E", "total_steps": 2000}))
+        (d / "metrics.csv").write_text("env_steps,episodes,eval_headline_return,eval_headline_success\n"
+                                       "1000,10,1.0,0.5\n2000,20,2.0,1.0\n")  # fmt: skip
+    shutil.copytree(tmp_path / "a" / "sac-s1", tmp_path / "copy" / "sac-s1")
+    assert report_main([str(tmp_path / "a"), "--out", str(tmp_path / "r")]) == 0
+    capsys.readouterr()
+    assert report_main([str(tmp_path / "a"), str(tmp_path / "copy"), "--out", str(tmp_path / "r")]) == 2
+    assert "SAC: seed 1 given twice" in _error_line(capsys)

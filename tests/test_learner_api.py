@@ -188,8 +188,10 @@ def test_evaluation_is_reproducible(tiny):
     env = make_env(cfg.env_id)
     first = evaluate_policy(agent, env, 4, base_seed=123)
     second = evaluate_policy(agent, env, 4, base_seed=123)
-    assert first["pi_s"].returns == second["pi_s"].returns
-    assert first["pi_s"].lengths in ([4] * 4, [6] * 4) or set(first["pi_s"].lengths) <= {4, 6}
+    assert first["pi_s"].returns == second["pi_s"].returns and first["pi_s"].lengths == second["pi_s"].lengths
+    shifted = evaluate_policy(agent, env, 4, base_seed=124)  # episode k is reset with seed base_seed + k
+    assert shifted["pi_s"].returns[:3] == first["pi_s"].returns[1:]
+    assert shifted["pi_s"].returns[3] != first["pi_s"].returns[0]
     assert set(first["pi_s"].successes) <= {0.0, 1.0}
 
 

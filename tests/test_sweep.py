@@ -85,7 +85,7 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
     assert set(final.values()) == {"finished"}
     for name in finished_first:  # finished trials were skipped, not rerun
         assert (sweep_dir / name / "trial.json").stat().st_mtime_ns == mtimes[name]
-        assert f"{name}" in out and "skipped" in out
+        assert any(name in line and "skipped: already finished" in line for line in out.splitlines()), name
     for name in final:  # resumed trials have each evaluation row exactly once
         with open(sweep_dir / name / "metrics.csv") as f:
             steps = [int(float(r["env_steps"])) for r in csv.DictReader(f)]

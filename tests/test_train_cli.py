@@ -49,8 +49,13 @@ def test_train_writes_run_directory(fake_heuristics, tmp_path, algo):
     if "diayn" in algo:
         assert {"eval_pi_s_c0_return", "eval_pi_s_c1_return", "disc_loss"} <= set(header)
     assert float(rows[-1]["w_s"]) != pytest.approx(1.0)  # temperatures moved
-    assert all(r.startswith("events.out.tfevents") for r in _tb_files(run_dir))
     assert _tb_files(run_dir)
+    from pathlib import Path
+
+    from ebeac.report import training_returns
+
+    steps, _ = training_returns(Path(run_dir))  # every training episode is in the TensorBoard events
+    assert len(steps) == int(rows[-1]["episodes"]) and steps.max() <= 200
     state = torch.load(f"{run_dir}/checkpoints/state.pt", weights_only=True)
     assert state["meta"]["env_steps"] == 200 and len(state["buffer"]["rows"]["r"]) == 200
 

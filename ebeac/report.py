@@ -196,13 +196,13 @@ def episodes_to_reach(run: dict, threshold: float, key: str = HEADLINE_RETURN) -
     return float(m["episodes"][hits[0]]) if hits.size else math.nan
 
 
-def _fmt_ci(values: np.ndarray, digits: int = 2) -> str:
-    """``IQM [95% CI]``; one value has no interval: ``value (1 run)``."""
+def _fmt_ci(values: np.ndarray, digits: int = 2, one: str = " (1 run)") -> str:
+    """``IQM [95% CI]``; one value has no interval: ``value`` + ``one`` (empty where a count follows anyway)."""
     values = values[np.isfinite(values)]
     if values.size == 0:
         return "n/a"
     if values.size == 1:
-        return f"{values[0]:.{digits}f} (1 run)"
+        return f"{values[0]:.{digits}f}{one}"
     lo, hi = bootstrap_ci(values)
     return f"{iqm(values):.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
@@ -214,7 +214,7 @@ def _train_episodes_to(runs: list[dict], threshold: float) -> str:
         return "-"
     eps = np.array([episodes_to_reach_training(r["train"][1], threshold) for r in runs])
     reached = int(np.isfinite(eps).sum())
-    return f"{_fmt_ci(eps, 0) if reached else 'not reached'} ({reached}/{len(runs)})"
+    return f"{_fmt_ci(eps, 0, one='') if reached else 'not reached'} ({reached}/{len(runs)})"
 
 
 def table_rows(groups) -> list[dict]:
@@ -243,7 +243,7 @@ def table_rows(groups) -> list[dict]:
             eps = np.array([episodes_to_reach(r, RANGE2_RETURN, PI_Z_RETURN) for r in runs])
             reached = int(np.isfinite(eps).sum())
             row["pi_z_final_return_iqm_ci95"] = _fmt_ci(final_z, 1)
-            reach_text = _fmt_ci(eps, 0) if reached else "not reached"
+            reach_text = _fmt_ci(eps, 0, one="") if reached else "not reached"
             row["pi_z_episodes_to_range2"] = f"{reach_text} ({reached}/{len(runs)})"
         else:
             row["pi_z_final_return_iqm_ci95"] = row["pi_z_episodes_to_range2"] = "-"

@@ -274,3 +274,6 @@ def test_a_report_refuses_a_run_given_twice(tmp_path, capsys):
     capsys.readouterr()
     assert report_main([str(tmp_path / "a"), str(tmp_path / "copy"), "--out", str(tmp_path / "r")]) == 2
     assert "SAC: seed 1 given twice" in _error_line(capsys)
+    assert report_main([str(tmp_path / "copy"), "--out", str(tmp_path / "one")]) == 0  # one run: no interval
+    row = (tmp_path / "one" / "table.md").read_text().splitlines()[-1]
+    assert "| 1.00 (1 run) | 2.0 (1 run) |" in row and "[" not in row

@@ -217,16 +217,18 @@ def run_sweep(spec: SweepSpec, address: str | None = None, dry_run: bool = False
     trials = grid(spec)
     existing = {name: check_existing(name, cfg) for name, cfg in trials}  # ValueError before anything runs
     sweep_dir = Path(spec.sweep_dir)
-    sweep_dir.mkdir(parents=True, exist_ok=True)
-    runio.write_json(sweep_dir / "sweep.json", dataclasses.asdict(spec))
     todo = [(n, c) for n, c in trials if trial_status(Path(c.run_dir)) != "finished" or existing[n] == "longer"]
     todo_names = {n for n, _ in todo}
     results: dict[str, dict] = {n: {"status": "finished", "skipped": True} for n, _ in trials if n not in todo_names}
     log.info("sweep %s: %d trials, %d finished, %d to run", sweep_dir, len(trials), len(results), len(todo))
+    for name, cfg in todo:
+        results[name] = {"status": trial_status(Path(cfg.run_dir))}
+        if existing[name] == "longer":
+            results[name]["note"] = f"(runs on to total_steps={cfg.total_steps})"
     if dry_run or not todo:
-        for name, cfg in todo:
-            results[name] = {"status": trial_status(Path(cfg.run_dir))}
         return results
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    runio.write_json(sweep_dir / "sweep.json", dataclasses.asdict(spec))
     import ray
 
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
@@ -405,7 +407,7 @@ def _run(args: argparse.Namespace) -> int:
     failed = sorted(n for n, r in results.items() if r["status"] == "failed")
     for name in sorted(results):
         r = results[name]
-        extra = " (skipped: already finished)" if r.get("skipped") else ""
+        extra = " (skipped: already finished)" if r.get("skipped") else (" " + r["note"] if r.get("note") else "")
         print(f"{name:60s} {r['status']}{extra} {r.get('error', '')}")
     finished = sum(r["status"] == "finished" for r in results.values())
     tail = f": {', '.join(failed)}" if failed else ""

@@ -160,6 +160,9 @@ def test_a_sweep_refuses_other_settings_for_its_trials_and_runs_on_to_a_longer_b
     assert "finished at total_steps=120" in _error_line(capsys)
     assert sweep_main([*_sweep_args(sweep_dir), "--dry-run"]) == 0
     assert "skipped: already finished" in capsys.readouterr().out
+    assert sweep_main([*_sweep_args(sweep_dir, "--set", "total_steps=240"), "--dry-run"]) == 0
+    assert f"{name}" in (out := capsys.readouterr().out) and "finished (runs on to total_steps=240)" in out
+    assert not (sweep_dir / "sweep.json").exists()  # a dry run writes nothing
     # A longer budget: the finished trial goes on from its checkpoint (run here without Ray, as a worker would).
     spec = sweep.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=240")))
     (trial,) = sweep.grid(spec)

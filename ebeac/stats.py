@@ -14,13 +14,17 @@ import numpy as np
 
 
 def iqm(values, axis: int = 0) -> np.ndarray:
-    """Interquartile mean along ``axis``: sort, drop ``floor(n/4)`` values at each end, average the rest."""
+    """Interquartile mean along ``axis``: sort, drop ``floor(n/4)`` values at each end, average the rest.
+
+    A NaN among the values makes the result NaN (as ``scipy.stats.trim_mean``): sorted last, it would otherwise be
+    trimmed as if it were the largest value. Callers drop missing values first where that is meant."""
     x = np.sort(np.asarray(values, dtype=float), axis=axis)
     n = x.shape[axis]
     if n == 0:
         raise ValueError("iqm of no values")
     k = n // 4
-    return np.take(x, np.arange(k, n - k), axis=axis).mean(axis=axis)
+    out = np.take(x, np.arange(k, n - k), axis=axis).mean(axis=axis)
+    return np.where(np.isnan(x).any(axis=axis), np.nan, out)[()]
 
 
 def bootstrap_ci(values, statistic=iqm, confidence: float = 0.95, n_boot: int = 2000, seed: int = 0) -> tuple:

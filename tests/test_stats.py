@@ -20,6 +20,18 @@ def test_iqm_along_an_axis_matches_per_column():
     assert_allclose(iqm(x, axis=0), [iqm(x[:, j]) for j in range(5)])
 
 
+def test_iqm_is_scipys_quarter_trimmed_mean_and_propagates_nan():
+    from scipy.stats import trim_mean
+
+    rng = np.random.default_rng(1)
+    for n in range(1, 14):
+        x = rng.normal(size=(n, 3))
+        assert_allclose(iqm(x, axis=0), trim_mean(x, 0.25, axis=0), rtol=1e-12)
+    x = np.array([[1.0, 1.0], [2.0, np.nan], [3.0, 3.0], [4.0, 4.0]])
+    assert_allclose(iqm(x, axis=0), [2.5, np.nan])  # a NaN is not trimmed away as if it were the largest value
+    assert np.isnan(iqm([1.0, 2.0, 3.0, np.nan])) and np.isnan(trim_mean([1.0, 2.0, 3.0, np.nan], 0.25))
+
+
 def test_bootstrap_ci_of_the_mean_matches_the_normal_interval():
     rng = np.random.default_rng(1)
     x = rng.normal(3.0, 2.0, size=400)

@@ -34,9 +34,12 @@ class PickAndLiftEnv(ArmCubeEnv):
     * Not grasped (stage 0, reach): ``r = -0.1 - d(tcp, cube)`` (always < 0), so an episode that never
       grasps has a negative return.
     * Grasped (stage 1 grasp / stage 2 move): ``r = 0.5 + 0.5 (1 - tanh(5 d(cube, target)))``, in (0.5, 1],
-      so an episode that holds a grasp but never reaches the target lands in (0, 100) over 100 steps.
+      so an episode that grasps early, holds and never reaches the target typically lands in (0, 100) over 100
+      steps. "Grasped" is :meth:`is_grasped`: both pads carry >= 1 N of contact force, in any direction, so
+      closed fingers pressing down on top of the cube count as well.
     * Success: ``+110`` on the step where the cube is grasped and within :attr:`success_m` (5 cm) of the
-      target, which also terminates: a successful episode's return exceeds 100.
+      target, which also terminates: a successful episode's return typically exceeds 100 (not after a late
+      grasp: the reach steps before it cost up to about 0.5 each).
     ``info`` carries ``reward_reach``, ``reward_grasp``, ``reward_success``, ``is_grasped``, ``is_success``,
     ``stage`` (0 reach, 1 grasp, 2 move), ``tcp_to_cube_m``, ``cube_to_target_m`` and ``sim_failure``.
 

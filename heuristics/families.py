@@ -100,7 +100,11 @@ def cube_face_yaw(R_WC: np.ndarray) -> tuple[float, int]:
 
 
 def alignment(kin, obs, s=None, out=None):
-    """(yaw error closing axis -> nearest face normal, approach tilt, cube tilt, cube face yaw mod 90 deg), rad."""
+    """(yaw error closing axis -> nearest face normal, approach tilt, cube tilt, cube face yaw mod 90 deg), rad.
+
+    The yaw error takes one side-face normal's yaw and wraps it modulo 90 degrees: exact for an upright cube (the
+    other side normal projects 90 degrees away); for a tilted cube the projected normals are not 90 degrees
+    apart, and the error is off by up to about 0.02 / 0.05 / 0.13 rad at tilts of 0.2 / 0.3 / 0.5 rad."""
     s, out = _scratch(kin, obs, s), _out(out, 4)
     R_WT, R_WC = s.R_WT, s.R_WC
     psi_gripper = math.atan2(R_WT[1, 1], R_WT[0, 1])  # closing axis y_T, projected on the table plane
@@ -261,7 +265,7 @@ def _build() -> dict[str, Heuristic]:
     # is at most the chain's length beyond joint i.
     offsets = chain_offsets(m)
     manip_high = float(np.prod([math.sqrt(1.0 + sum(offsets[i:]) ** 2) for i in range(6)]))
-    d, n, b = (-DIFF_M, DIFF_M), (0.0, NORM_M), (0.0, 1.0)
+    d, n, r, b = (-DIFF_M, DIFF_M), (0.0, NORM_M), (-NORM_M, NORM_M), (0.0, 1.0)
     q4 = (-_QUARTER_PI, _QUARTER_PI)
     families = [
         Heuristic(
@@ -300,7 +304,7 @@ def _build() -> dict[str, Heuristic]:
             "com",
             4,
             ("com_gripper_x_m", "com_gripper_y_m", "com_gripper_z_m", "com_offset_m"),
-            *_bounds(d, d, d, n),
+            *_bounds(r, r, r, n),  # components in the rotated frame G: bounded by the distance, not by DIFF_M
             com,
             "A grasp holds best through the load's centre of mass: the cube's COM relative to the grasp centre "
             "(tcp), expressed in the gripper frame, and its distance.",

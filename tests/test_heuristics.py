@@ -329,6 +329,32 @@ def test_finite_and_within_bounds(kin, hs_all, env, random_observations):
     assert np.all(np.isfinite(z)) and np.all(z >= hs_all.low) and np.all(z <= hs_all.high)
 
 
+def test_com_bounds_hold_for_the_worst_observation_in_the_box(kin):
+    """A com component is a coordinate in the rotated palm frame: it can reach the whole TCP-to-cube distance,
+    beyond DIFF_M, with the cube in a corner of the box along a tool axis. Such an observation stays in bounds."""
+    import pinocchio as pin
+
+    from models.observation import OBSERVATION_LAYOUT as L
+
+    hs = HeuristicSet.parse("com", kin)
+    rng = np.random.default_rng(0)
+    worst, worst_obs = 0.0, None
+    for q in rng.uniform(kin.arm_lower, kin.arm_upper, (20_000, 6)):
+        pose = kin.tcp_pose(q)
+        for u in (*pose.rotation.T, *-pose.rotation.T):  # each tool axis, both ways
+            cube = 2.0 * np.sign(u)  # the box corner farthest along it
+            if (value := float(u @ (cube - pose.translation))) > worst:
+                obs = np.zeros(39, np.float32)
+                obs[L["joint_pos"]], obs[L["finger_pos"]] = q, 0.045
+                obs[L["tcp_pos"]] = np.clip(pose.translation, -2, 2)
+                obs[L["tcp_quat"]] = pin.Quaternion(pose.rotation).coeffs()[[3, 0, 1, 2]]
+                obs[L["cube_pos"]], obs[L["cube_quat"]] = cube, [1.0, 0.0, 0.0, 0.0]
+                worst, worst_obs = value, obs
+    z = hs(worst_obs)
+    assert np.abs(z[:3]).max() > heuristics.families.DIFF_M  # beyond the old bound of a world-axis difference
+    assert np.all(z >= hs.low) and np.all(z <= hs.high)
+
+
 # ---------------------------------------------------------------------------------------------- wrapper
 def _wrapped(max_steps: int = 5):
     return HeuristicObservation(gym.make("drake_env/PickAndLift-v0", max_episode_steps=max_steps), "distance,grasp")

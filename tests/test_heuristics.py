@@ -329,6 +329,45 @@ def test_finite_and_within_bounds(kin, hs_all, env, random_observations):
     assert np.all(np.isfinite(z)) and np.all(z >= hs_all.low) and np.all(z <= hs_all.high)
 
 
+def test_alignment_yaw_error_is_exact_upright_and_documented_when_tilted(kin, expert_steps):
+    """yaw_error against a brute-force minimum over both side-face normals' projected yaws (each way, mod 180
+    degrees): equal for an upright cube, within the docstring's figures (0.02 / 0.13 rad) for tilts of 0.2 / 0.5."""
+    from models.observation import OBSERVATION_LAYOUT as L
+
+    hs = HeuristicSet.parse("alignment", kin)
+    base = expert_steps[0][0]
+    rot = kin.tcp_pose(base[L["joint_pos"]].astype(float)).rotation
+    psi_gripper = math.atan2(rot[1, 1], rot[0, 1])
+
+    def nearest(r_wc):
+        up = int(np.argmax(np.abs(r_wc[2])))
+        errors = [
+            (math.atan2(r_wc[1, k], r_wc[0, k]) - psi_gripper + shift + math.pi) % (2 * math.pi) - math.pi
+            for k in range(3) if k != up for shift in (0.0, math.pi)
+        ]  # fmt: skip
+        return min(errors, key=abs)
+
+    def rotation(axis, angle):  # Rodrigues
+        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+    def quat(r):  # w x y z of a rotation matrix (w > 0 branch suffices away from 180 degrees)
+        w = math.sqrt(max(1.0 + np.trace(r), 1e-12)) / 2
+        return [w, (r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w), (r[1, 0] - r[0, 1]) / (4 * w)]
+
+    rng = np.random.default_rng(0)
+    for tilt, bound in ((0.0, 1e-5), (0.2, 0.021), (0.5, 0.131)):
+        worst = 0.0
+        for _ in range(300):
+            axis = np.r_[rng.normal(size=2), 0.0]
+            r = rotation(axis / np.linalg.norm(axis), tilt) @ rotation(np.array([0.0, 0.0, 1.0]), rng.uniform(-3, 3))
+            obs = base.copy()
+            obs[L["cube_quat"]] = quat(r)
+            d = abs(float(hs(obs)[0]) - nearest(r))
+            worst = max(worst, min(d, abs(math.pi / 2 - d)))
+        assert worst <= bound, (tilt, worst)
+
+
 def test_com_bounds_hold_for_the_worst_observation_in_the_box(kin):
     """A com component is a coordinate in the rotated palm frame: it can reach the whole TCP-to-cube distance,
     beyond DIFF_M, with the cube in a corner of the box along a tool axis. Such an observation stays in bounds."""

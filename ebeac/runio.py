@@ -149,12 +149,12 @@ def recover_metrics(path: Path, resume_at: int) -> list[dict[str, str]]:
     record their rows, written before they did): rows past the checkpoint, short or unparsable rows are dropped."""
     if not path.is_file():
         return []
-    with open(path, newline="") as f:
+    with open(path, newline="", errors="replace") as f:  # damaged bytes become U+FFFD; such rows are dropped
         reader = csv.DictReader(f)
         rows = []
         for r in reader:
-            if None in r or any(v is None for v in r.values()):
-                continue  # a torn line: fewer (or more) fields than the header
+            if None in r or any(v is None or "\ufffd" in v for v in r.values()):
+                continue  # a torn line: fewer (or more) fields than the header, or damaged bytes
             try:
                 if int(r["env_steps"]) <= resume_at:
                     rows.append(r)

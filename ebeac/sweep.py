@@ -155,13 +155,28 @@ def check_existing(name: str, cfg: TrainConfig) -> str:
 
 
 def trial_status(run_dir: Path) -> str:
-    """``finished`` | ``failed`` | ``partial`` (has a checkpoint) | ``new``."""
+    """``finished`` | ``failed`` | ``running`` (or killed while running) | ``partial`` (has a checkpoint) | ``new``.
+
+    ``finished`` only if the recorded result reached the trial's ``total_steps`` (``config.json``): a run continued
+    to a larger total (``ebeac-train --resume --total-steps``) and killed on the way is ``partial``.
+    """
     status = run_dir / STATUS_FILE
     if status.is_file():
         try:
-            return json.loads(status.read_text())["status"]
-        except (ValueError, KeyError):
-            pass
+            record = json.loads(status.read_text())
+            state = record["status"]
+        except (ValueError, KeyError, TypeError):
+            state = None
+        if state == "finished":
+            done = (record.get("final") or {}).get("env_steps")
+            try:
+                total = json.loads((run_dir / "config.json").read_text())["total_steps"]
+            except (OSError, ValueError, KeyError, TypeError):
+                total = None
+            if isinstance(done, int | float) and isinstance(total, int) and done < total:
+                state = None
+        if state is not None:
+            return state
     return "partial" if (run_dir / "checkpoints" / runio.STATE_FILE).is_file() else "new"
 
 
@@ -169,33 +184,44 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
     """Train (or resume) one trial; returns its status record. Runs inside a Ray task."""
     import torch
 
-    from ebeac.train import Trainer
+    from ebeac.train import RunDirInUse, RunDirLock, Trainer
 
     torch.set_num_threads(max(1, int(cpus)))
     run_dir = Path(config_dict["run_dir"])
     t0 = time.time()
     try:
-        trainer = None
-        if (run_dir / "checkpoints" / runio.STATE_FILE).is_file():
-            # An interrupted trial, or one that failed (often the machine's fault: a dead worker or raylet): go on
-            # from its last checkpoint, which gives exactly the uninterrupted run's result.
-            # A machine error (OSError, MemoryError) propagates: the trial fails, its checkpoint is kept.
-            overrides = {"progress": False, "total_steps": config_dict["total_steps"]}
-            try:
-                trainer = Trainer.resume(run_dir, overrides=overrides)
-            except runio.CheckpointError as exc:
-                log.warning("trial %s: cannot resume (%s); starting it again", run_dir.name, exc)
-        if trainer is None:
-            if run_dir.exists():
-                _discard(run_dir)  # no usable checkpoint: start it again (the old files are kept aside)
-            trainer = Trainer(TrainConfig.from_dict(config_dict))
-        row = trainer.train()
-        record = {"status": "finished", "final": {k: v for k, v in row.items() if isinstance(v, int | float)}}
-    except Exception as exc:  # a failed trial is reported; the sweep goes on
-        record = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
-    record["wall_s"] = time.time() - t0
-    run_dir.mkdir(parents=True, exist_ok=True)
-    runio.write_json(run_dir / STATUS_FILE, record)
+        lock = RunDirLock(run_dir)  # held from the first look at the trial's files to the end of its training
+    except RunDirInUse as exc:  # another sweep or run is training it: leave its files alone
+        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "wall_s": 0.0}
+    try:
+        try:
+            runio.write_json(run_dir / STATUS_FILE, {"status": "running"})  # killed on the way: not "finished"
+            trainer = None
+            if (run_dir / "checkpoints" / runio.STATE_FILE).is_file():
+                # An interrupted trial, or one that failed (often the machine's fault: a dead worker or raylet): go
+                # on from its last checkpoint, which gives exactly the uninterrupted run's result. A machine error
+                # (OSError, MemoryError) propagates: the trial fails, its checkpoint is kept.
+                overrides = {k: config_dict[k] for k in ("total_steps", "device", "tensorboard")}
+                try:
+                    trainer = Trainer.resume(run_dir, overrides={**overrides, "progress": False}, _lock=lock)
+                except runio.CheckpointError as exc:
+                    log.warning("trial %s: cannot resume (%s); starting it again", run_dir.name, exc)
+            if trainer is None:
+                if any(p.name not in (".lock", STATUS_FILE) for p in run_dir.iterdir()):
+                    _discard(run_dir)  # no usable checkpoint: start it again (the old files are kept aside)
+                if lock.fd is None or not run_dir.exists():
+                    lock.release()
+                    lock = RunDirLock(run_dir)
+                trainer = Trainer(TrainConfig.from_dict(config_dict), _lock=lock)
+            row = trainer.train()
+            record = {"status": "finished", "final": {k: v for k, v in row.items() if isinstance(v, int | float)}}
+        except Exception as exc:  # a failed trial is reported; the sweep goes on
+            record = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+        record["wall_s"] = time.time() - t0
+        run_dir.mkdir(parents=True, exist_ok=True)
+        runio.write_json(run_dir / STATUS_FILE, record)
+    finally:
+        lock.release()
     return record
 
 
@@ -326,6 +352,8 @@ def build_spec(args: argparse.Namespace) -> SweepSpec:
     _as_list(data, "algos", str, "[sac, ebeac:0.1]")
     _as_list(data, "heuristics", str, '["distance,alignment,grasp", all]')
     _as_list(data, "seeds", int, "[0, 1, 2]")
+    if isinstance(data.get("epsilons"), int | float) and not isinstance(data["epsilons"], bool):
+        data["epsilons"] = [data["epsilons"]]
     if isinstance(data.get("epsilons"), list):
         data["epsilons"] = [float(e) if isinstance(e, int) and not isinstance(e, bool) else e for e in data["epsilons"]]
     _as_list(data, "epsilons", float, "[0.1, 0.2]")

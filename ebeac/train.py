@@ -18,6 +18,8 @@ advisory ``flock``) while a trainer uses it: a second run or resume into it stop
 from __future__ import annotations
 
 import collections
+import contextlib
+import errno
 import json
 import logging
 import math
@@ -89,11 +91,32 @@ def _claim_new_dir(base: Path) -> Path:
     raise runio.UserInputError(f"{base}: 999 run directories of that name already exist; give --run-dir")
 
 
+class RunDirInUse(runio.UserInputError):
+    """Another process (or another trainer in this one) holds the run directory's lock."""
+
+
+_HELD_LOCK_FDS: set[int] = set()
+
+
+def _close_held_locks_in_child() -> None:
+    # A forked child (collector, env worker) inherits the lock's descriptor, and flock is shared by inherited
+    # descriptors: an orphaned child would hold the lock after the trainer died. Children never need it.
+    for fd in list(_HELD_LOCK_FDS):
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _HELD_LOCK_FDS.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_close_held_locks_in_child)
+
+
 class RunDirLock:
     """An exclusive advisory lock (``flock``) on ``run_dir/.lock``, held while a trainer writes the run.
 
-    Released by :meth:`release` or when the process dies (a killed run leaves no stale lock). Where ``flock`` is
-    unavailable (not POSIX) it does nothing.
+    Released by :meth:`release`, when the object is collected, or when the process dies (a killed run leaves no
+    stale lock; forked children close their inherited copy at once). Raises :class:`RunDirInUse` if the folder is
+    locked. Where ``flock`` is unavailable (not POSIX) or unsupported by the file system, it locks nothing.
     """
 
     def __init__(self, run_dir: Path) -> None:
@@ -106,17 +129,25 @@ class RunDirLock:
         fd = os.open(run_dir / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
+        except OSError as exc:
             os.close(fd)
-            raise runio.UserInputError(
-                f"{run_dir} is in use by another training process (or resume); wait for it or use a new --run-dir"
-            ) from None
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise RunDirInUse(
+                    f"{run_dir} is in use by another training process (or resume); wait for it or use a new --run-dir"
+                ) from None
+            log.warning("%s: cannot lock the run directory (%s); going on unlocked", run_dir, exc)
+            return
         self.fd = fd
+        _HELD_LOCK_FDS.add(fd)
 
     def release(self) -> None:
         if self.fd is not None:
+            _HELD_LOCK_FDS.discard(self.fd)
             os.close(self.fd)  # closing the descriptor releases the flock
             self.fd = None
+
+    def __del__(self) -> None:
+        self.release()
 
 
 class Trainer:
@@ -127,7 +158,13 @@ class Trainer:
         on_update: optional ``hook(update_index, info)`` after every gradient step (tests, custom logging).
     """
 
-    def __init__(self, config: TrainConfig, on_update: UpdateHook | None = None, _state: dict | None = None) -> None:
+    def __init__(
+        self,
+        config: TrainConfig,
+        on_update: UpdateHook | None = None,
+        _state: dict | None = None,
+        _lock: RunDirLock | None = None,
+    ) -> None:
         try:
             config.validate()
         except ValueError as exc:
@@ -149,21 +186,21 @@ class Trainer:
         else:
             self.run_dir = _claim_new_dir(default_run_dir(config))
         config.run_dir = str(self.run_dir)
-        self.lock = RunDirLock(self.run_dir)
-        if _state is None and (self.run_dir / "checkpoints" / runio.STATE_FILE).exists():
-            self.lock.release()
-            raise runio.UserInputError(
-                f"{self.run_dir} already holds a run; use --resume {self.run_dir} or a new --run-dir"
-            )
-
-        torch.manual_seed(config.seed)
-        self.rng = np.random.default_rng(config.seed)
-        asynchronous = (config.num_envs > 1 or config.overlap) and not config.collectors
-        self.envs = make_vector_env(config.env_id, config.effective_heuristics, config.num_envs, asynchronous)
+        # A caller's lock on run_dir (a sweep's trial) stays the caller's to release.
+        self.lock, self._owns_lock = (_lock, False) if _lock is not None else (RunDirLock(self.run_dir), True)
+        self.envs = None
         self.eval_env = None
         self.record_env = None
         self.pool: CollectorPool | None = None
         try:
+            if _state is None and (self.run_dir / "checkpoints" / runio.STATE_FILE).exists():
+                raise runio.UserInputError(
+                    f"{self.run_dir} already holds a run; use --resume {self.run_dir} or a new --run-dir"
+                )
+            torch.manual_seed(config.seed)
+            self.rng = np.random.default_rng(config.seed)
+            asynchronous = (config.num_envs > 1 or config.overlap) and not config.collectors
+            self.envs = make_vector_env(config.env_id, config.effective_heuristics, config.num_envs, asynchronous)
             if config.collectors:  # forked before the learner's networks exist
                 self.pool = CollectorPool(config, config.collectors)
             self._build(_state)
@@ -197,7 +234,11 @@ class Trainer:
     # ------------------------------------------------------------------------------------------- resume
     @classmethod
     def resume(
-        cls, run_dir: str | Path, overrides: dict[str, Any] | None = None, on_update: UpdateHook | None = None
+        cls,
+        run_dir: str | Path,
+        overrides: dict[str, Any] | None = None,
+        on_update: UpdateHook | None = None,
+        _lock: RunDirLock | None = None,
     ) -> Trainer:
         """Continue a run from ``checkpoints/state.pt``; ``overrides`` may change ``total_steps`` (not below the
         checkpoint's env step), ``device``, ``progress`` and ``tensorboard``; ``algo``/``env_id``/``heuristics`` must
@@ -246,7 +287,7 @@ class Trainer:
                 f"{run_dir}: the checkpoint is at env step {done}; --total-steps must be >= {done}, got "
                 f"{config.total_steps}"
             )
-        return cls(config, on_update=on_update, _state=state)
+        return cls(config, on_update=on_update, _state=state, _lock=_lock)
 
     def _meta(self) -> dict[str, Any]:
         return {
@@ -316,23 +357,22 @@ class Trainer:
         from tqdm.auto import tqdm
 
         cfg, c = self.config, self.counters
-        # On resume, drop events written after the checkpoint (steps > its env step; the episode that ended exactly at
-        # the checkpoint's step was logged before it and stays).
-        writer = (
-            SummaryWriter(str(self.run_dir), purge_step=c["env_steps"] + 1 if self.resumed else None)
-            if cfg.tensorboard
-            else None
-        )
-        metrics_path = self.run_dir / "metrics.csv"
-        rows = self.metric_rows
-        if self.resumed and rows is None:
-            rows = runio.recover_metrics(metrics_path, c["env_steps"])
-        metrics = self.metrics = runio.MetricsCSV(metrics_path, rows=rows if self.resumed else None)
-        bar = tqdm(
-            total=cfg.total_steps, initial=c["env_steps"], unit="step", disable=not cfg.progress, dynamic_ncols=True
-        )
+        writer = bar = None
         row: dict[str, float] = {}
         try:
+            # On resume, drop events written after the checkpoint (steps > its env step; the episode that ended
+            # exactly at the checkpoint's step was logged before it and stays).
+            if cfg.tensorboard:
+                writer = SummaryWriter(str(self.run_dir), purge_step=c["env_steps"] + 1 if self.resumed else None)
+            metrics_path = self.run_dir / "metrics.csv"
+            rows = self.metric_rows
+            if self.resumed and rows is None:
+                rows = runio.recover_metrics(metrics_path, c["env_steps"])
+            metrics = self.metrics = runio.MetricsCSV(metrics_path, rows=rows if self.resumed else None)
+            bar = tqdm(
+                total=cfg.total_steps, initial=c["env_steps"], unit="step", disable=not cfg.progress,
+                dynamic_ncols=True,
+            )  # fmt: skip
             if self.resumed and c["env_steps"] >= cfg.total_steps:
                 # Nothing left to train: make agent.pt and the records match the checkpoint, report its last row.
                 self._save()
@@ -361,7 +401,8 @@ class Trainer:
                     row.get("eval_headline_return", math.nan),
                 )
         finally:
-            bar.close()
+            if bar is not None:
+                bar.close()
             if writer is not None:
                 writer.close()
             self.close()
@@ -378,11 +419,12 @@ class Trainer:
             self._close_envs()
         finally:
             lock = getattr(self, "lock", None)
-            if lock is not None:
+            if lock is not None and getattr(self, "_owns_lock", True):
                 lock.release()
 
     def _close_envs(self) -> None:
-        self.envs.close()
+        if self.envs is not None:
+            self.envs.close()
         if self.pool is not None:
             self.pool.close()
             self.pool = None

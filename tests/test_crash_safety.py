@@ -212,6 +212,7 @@ def test_a_sweep_keeps_checkpoints_it_cannot_read(tmp_path, monkeypatch):
         ([], "algos: [sac\nseeds: [0", "not valid YAML"),
         ([], "algos: sac\nepsilons: 0.3\nheuristics: distance,grasp\n", None),
         ([], "algos: [sac]\nheuristics: {a: 1}\n", "heuristics must be a list of strs"),
+        ([], "algos: [ebeac]\nepsilons: 1\n", None),
     ],
 )
 def test_bad_sweep_specs_exit_2_with_one_line(tmp_path, capsys, argv, text, needle):
@@ -280,3 +281,68 @@ def test_a_report_refuses_a_run_given_twice(tmp_path, capsys):
     assert report_main([str(tmp_path / "copy"), "--out", str(tmp_path / "one")]) == 0  # one run: no interval
     row = (tmp_path / "one" / "table.md").read_text().splitlines()[-1]
     assert "| 1.00 (1 run) | 2.0 (1 run) |" in row and "[" not in row
+
+
+def test_a_continuation_killed_on_the_way_is_not_finished(tmp_path, monkeypatch):
+    """Continuing a finished trial to a larger total: killed after one more checkpoint, the trial is "running"
+    (not "finished") and the next run finishes it; a run continued by hand (ebeac-train --resume) likewise."""
+    sweep_dir = tmp_path / "s"
+    cfg = sweep.grid(sweep.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=60"))))[0][1].to_dict()
+    trial = sweep_dir / "sac-s0"
+    assert sweep.run_trial(cfg, 1)["status"] == "finished" and sweep.trial_status(trial) == "finished"
+    save = runio.save_checkpoint
+
+    def killed_at_180(path, payload):
+        if payload["meta"]["env_steps"] == 180:
+            raise KeyboardInterrupt("killed")
+        save(path, payload)
+
+    monkeypatch.setattr(runio, "save_checkpoint", killed_at_180)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_trial({**cfg, "total_steps": 240, "tensorboard": True}, 1)
+    monkeypatch.setattr(runio, "save_checkpoint", save)
+    assert sweep.trial_status(trial) == "running"
+    assert json.loads((trial / "config.json").read_text())["tensorboard"] is True  # the grid's, on resume too
+    record = sweep.run_trial({**cfg, "total_steps": 240, "tensorboard": True}, 1)
+    assert record["status"] == "finished" and record["final"]["env_steps"] == 240
+    assert [int(r["env_steps"]) for r in read_metrics(trial / "metrics.csv")] == [60, 120, 180, 240]
+    config = json.loads((trial / "config.json").read_text())  # by hand: a larger total not yet reached
+    runio.write_json(trial / "config.json", {**config, "total_steps": 300})
+    assert sweep.trial_status(trial) == "partial"
+
+
+def test_a_sweep_leaves_a_trial_in_training_alone(tmp_path):
+    sweep_dir = tmp_path / "s"
+    cfg = sweep.grid(sweep.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=60"))))[0][1].to_dict()
+    trial = sweep_dir / "sac-s0"
+    lock = train.RunDirLock(trial)  # as another process training it (before its first checkpoint) would
+    (trial / "metrics.csv").write_text("env_steps\n")
+    try:
+        record = sweep.run_trial(cfg, 1)
+    finally:
+        lock.release()
+    assert record["status"] == "failed" and "in use by another training process" in record["error"]
+    assert not (sweep_dir / ".discarded").exists() and (trial / "metrics.csv").read_text() == "env_steps\n"
+    assert not (trial / "trial.json").exists()
+
+
+def test_the_run_lock_is_released_on_errors_and_garbage_collection_and_not_inherited(fake_heuristics, tmp_path):
+    import gc
+
+    run_dir = tmp_path / "run"
+    with pytest.raises(Exception, match="FrozenLake"):  # fails after taking the lock (a Discrete observation)
+        train.Trainer(TrainConfig(algo="sac", env_id="FrozenLake-v1", run_dir=str(run_dir), progress=False))
+    assert _train(tmp_path, "run", "--total-steps", "60")[0] == 0  # the folder is free again
+    trainer = train.Trainer.resume(run_dir, overrides={"progress": False})
+    fd = trainer.lock.fd
+    pid = os.fork()
+    if pid == 0:  # a forked child (a collector) must not hold the lock: its copy is closed at once
+        try:
+            os.fstat(fd)
+            os._exit(1)
+        except OSError:
+            os._exit(0)
+    assert os.waitpid(pid, 0)[1] == 0
+    del trainer
+    gc.collect()
+    train.Trainer.resume(run_dir, overrides={"progress": False}).close()  # not refused: collected, released

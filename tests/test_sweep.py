@@ -59,7 +59,7 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
         while time.time() < deadline:
             time.sleep(0.5)
             st = _statuses(sweep_dir) if sweep_dir.exists() else {}
-            partial = [n for n, s in st.items() if s == "unfinished" and (sweep_dir / n / "checkpoints").exists()]
+            partial = [n for n, s in st.items() if s == "running" and (sweep_dir / n / "checkpoints").exists()]
             if "finished" in st.values() and partial:
                 break
         else:

@@ -146,19 +146,33 @@ def check_existing(name: str, cfg: TrainConfig) -> str:
             f"trial {name} was run with other settings: {shown}{' ...' if len(diff) > 4 else ''}; give the trial's "
             f"settings or another --sweep-dir"
         )
-    if new["total_steps"] < old["total_steps"] and trial_status(Path(cfg.run_dir)) == "finished":
+    done = _progress(Path(cfg.run_dir))
+    if new["total_steps"] < old["total_steps"] and (
+        trial_status(Path(cfg.run_dir)) == "finished" or done > new["total_steps"]
+    ):
         raise ValueError(
-            f"trial {name} finished at total_steps={old['total_steps']}, the sweep asks {new['total_steps']}; "
+            f"trial {name} has total_steps={old['total_steps']} (run to {done}), the sweep asks {new['total_steps']}; "
             f"give total_steps={old['total_steps']} or another --sweep-dir"
         )
     return "longer" if new["total_steps"] > old["total_steps"] else "same"
 
 
+def _progress(run_dir: Path) -> int:
+    """The env step of a trial's last metrics row (0 without one)."""
+    try:
+        return max(
+            (int(float(r["env_steps"])) for r in runio.recover_metrics(run_dir / "metrics.csv", 2**62)), default=0
+        )
+    except (OSError, ValueError):
+        return 0
+
+
 def trial_status(run_dir: Path) -> str:
     """``finished`` | ``failed`` | ``running`` (or killed while running) | ``partial`` (has a checkpoint) | ``new``.
 
-    ``finished`` only if the recorded result reached the trial's ``total_steps`` (``config.json``): a run continued
-    to a larger total (``ebeac-train --resume --total-steps``) and killed on the way is ``partial``.
+    ``finished`` only if the recorded result, or else the last metrics row, reached the trial's ``total_steps``
+    (``config.json``): a run continued to a larger total (``ebeac-train --resume --total-steps``) and killed on the
+    way is ``partial``; continued to its end, ``finished``.
     """
     status = run_dir / STATUS_FILE
     if status.is_file():
@@ -168,12 +182,14 @@ def trial_status(run_dir: Path) -> str:
         except (ValueError, KeyError, TypeError):
             state = None
         if state == "finished":
-            done = (record.get("final") or {}).get("env_steps")
+            final = record.get("final")
+            done = final.get("env_steps") if isinstance(final, dict) else None
             try:
                 total = json.loads((run_dir / "config.json").read_text())["total_steps"]
             except (OSError, ValueError, KeyError, TypeError):
                 total = None
-            if isinstance(done, int | float) and isinstance(total, int) and done < total:
+            short = isinstance(done, int | float) and isinstance(total, int) and done < total
+            if short and _progress(run_dir) < total:  # continued to a larger total and not there (yet)
                 state = None
         if state is not None:
             return state
@@ -209,9 +225,9 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
             if trainer is None:
                 if any(p.name not in (".lock", STATUS_FILE) for p in run_dir.iterdir()):
                     _discard(run_dir)  # no usable checkpoint: start it again (the old files are kept aside)
-                if lock.fd is None or not run_dir.exists():
+                    fresh = RunDirLock(run_dir)  # the new folder's lock, taken before the moved one is let go
                     lock.release()
-                    lock = RunDirLock(run_dir)
+                    lock = fresh
                 trainer = Trainer(TrainConfig.from_dict(config_dict), _lock=lock)
             row = trainer.train()
             record = {"status": "finished", "final": {k: v for k, v in row.items() if isinstance(v, int | float)}}

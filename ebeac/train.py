@@ -121,30 +121,42 @@ class RunDirLock:
 
     def __init__(self, run_dir: Path) -> None:
         self.fd: int | None = None
+        self._pid = os.getpid()
         try:
             import fcntl
         except ImportError:  # pragma: no cover - not POSIX
             return
-        run_dir.mkdir(parents=True, exist_ok=True)
-        fd = os.open(run_dir / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
+        path = run_dir / ".lock"
+        for _ in range(5):
+            run_dir.mkdir(parents=True, exist_ok=True)
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                os.close(fd)
+                if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    raise RunDirInUse(
+                        f"{run_dir} is in use by another training process (or resume); wait for it or use a new "
+                        "--run-dir"
+                    ) from None
+                log.warning("%s: cannot lock the run directory (%s); going on unlocked", run_dir, exc)
+                return
+            try:
+                same = os.fstat(fd).st_ino == os.stat(path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:  # not a lock file that was moved away (a discarded trial) or replaced meanwhile
+                self.fd = fd
+                _HELD_LOCK_FDS.add(fd)
+                return
             os.close(fd)
-            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise RunDirInUse(
-                    f"{run_dir} is in use by another training process (or resume); wait for it or use a new --run-dir"
-                ) from None
-            log.warning("%s: cannot lock the run directory (%s); going on unlocked", run_dir, exc)
-            return
-        self.fd = fd
-        _HELD_LOCK_FDS.add(fd)
+        raise RunDirInUse(f"{run_dir}: its lock file keeps being replaced; is another process moving it?")
 
     def release(self) -> None:
-        if self.fd is not None:
-            _HELD_LOCK_FDS.discard(self.fd)
-            os.close(self.fd)  # closing the descriptor releases the flock
-            self.fd = None
+        fd, self.fd = self.fd, None
+        if fd is not None and self._pid == os.getpid():  # a forked child's inherited copy was closed at the fork
+            _HELD_LOCK_FDS.discard(fd)
+            os.close(fd)  # closing the descriptor releases the flock
 
     def __del__(self) -> None:
         self.release()

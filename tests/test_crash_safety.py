@@ -157,7 +157,7 @@ def test_a_sweep_refuses_other_settings_for_its_trials_and_runs_on_to_a_longer_b
     err = _error_line(capsys)
     assert f"trial {name} was run with other settings: gamma=0.98 (sweep: 0.5)" in err
     assert sweep_main([*_sweep_args(sweep_dir, "--set", "total_steps=60"), "--dry-run"]) == 2
-    assert "finished at total_steps=120" in _error_line(capsys)
+    assert "has total_steps=120 (run to 120), the sweep asks 60" in _error_line(capsys)
     assert sweep_main([*_sweep_args(sweep_dir), "--dry-run"]) == 0
     assert "skipped: already finished" in capsys.readouterr().out
     assert sweep_main([*_sweep_args(sweep_dir, "--set", "total_steps=240"), "--dry-run"]) == 0
@@ -302,6 +302,8 @@ def test_a_continuation_killed_on_the_way_is_not_finished(tmp_path, monkeypatch)
         sweep.run_trial({**cfg, "total_steps": 240, "tensorboard": True}, 1)
     monkeypatch.setattr(runio, "save_checkpoint", save)
     assert sweep.trial_status(trial) == "running"
+    with pytest.raises(ValueError, match=r"\(run to 180\), the sweep asks 60"):  # not below what it has run
+        sweep.check_existing("sac-s0", TrainConfig.from_dict(cfg))
     assert json.loads((trial / "config.json").read_text())["tensorboard"] is True  # the grid's, on resume too
     record = sweep.run_trial({**cfg, "total_steps": 240, "tensorboard": True}, 1)
     assert record["status"] == "finished" and record["final"]["env_steps"] == 240
@@ -309,6 +311,9 @@ def test_a_continuation_killed_on_the_way_is_not_finished(tmp_path, monkeypatch)
     config = json.loads((trial / "config.json").read_text())  # by hand: a larger total not yet reached
     runio.write_json(trial / "config.json", {**config, "total_steps": 300})
     assert sweep.trial_status(trial) == "partial"
+    runio.write_json(trial / "trial.json", {"status": "finished", "final": {"env_steps": 60}})
+    runio.write_json(trial / "config.json", {**config, "total_steps": 240})  # by hand, to its end: finished
+    assert sweep.trial_status(trial) == "finished"
 
 
 def test_a_sweep_leaves_a_trial_in_training_alone(tmp_path):
@@ -342,6 +347,17 @@ def test_the_run_lock_is_released_on_errors_and_garbage_collection_and_not_inher
             os._exit(1)
         except OSError:
             os._exit(0)
+    assert os.waitpid(pid, 0)[1] == 0
+    pid = os.fork()
+    if pid == 0:  # ... and the child's stale lock object never closes the descriptor number reused for another file
+        with open(os.devnull) as other:
+            trainer.lock.release()
+            trainer.lock.__del__()
+            try:
+                os.fstat(other.fileno())
+                os._exit(0)
+            except OSError:
+                os._exit(1)
     assert os.waitpid(pid, 0)[1] == 0
     del trainer
     gc.collect()

@@ -7,6 +7,7 @@ The command line (:mod:`ebeac.cli`) is generated from :class:`TrainConfig`; ``co
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -262,3 +263,22 @@ _FIELD_KINDS: dict[str, tuple[tuple[type, ...], str]] = {
     "dict[str, Any]": ((dict,), "a mapping"),
 }
 """Accepted Python types of :class:`TrainConfig` fields by annotation (config files and ``--set`` values are JSON)."""
+
+
+def config_differences(a: dict[str, Any], b: dict[str, Any], ignore=()) -> list[tuple[str, Any, Any]]:
+    """``(field, value in a, value in b)`` for every :class:`TrainConfig` field where two configurations (dicts, as in
+    ``config.json``) differ, outside ``ignore``. Both are normalised through :class:`TrainConfig` and JSON first, so
+    a missing field counts as its default and tuples equal lists; ``TypeError``/``ValueError`` for an unreadable one.
+    """
+
+    def normal(data: dict[str, Any]) -> dict[str, Any]:
+        return json.loads(json.dumps(TrainConfig.from_dict(dict(data)).to_dict()))
+
+    x, y = normal(a), normal(b)
+    return [(k, x.get(k), y.get(k)) for k in sorted(set(x) | set(y)) if k not in ignore and x.get(k) != y.get(k)]
+
+
+def describe_differences(diffs: list[tuple[str, Any, Any]], other: str) -> str:
+    """``key=a (other: b), ...`` for at most four of :func:`config_differences`' entries."""
+    shown = ", ".join(f"{k}={x!r} ({other}: {y!r})" for k, x, y in diffs[:4])
+    return shown + (" ..." if len(diffs) > 4 else "")

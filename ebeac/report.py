@@ -28,13 +28,13 @@ import io
 import json
 import logging
 import math
-import os
 import sys
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
+from ebeac.runio import replace_atomically
 from ebeac.stats import bootstrap_ci, iqm, permutation_p_value, probability_of_improvement, two_sample_bootstrap_ci
 
 log = logging.getLogger(__name__)
@@ -572,16 +572,8 @@ def write_ablation(groups, out: Path) -> str:
     return md
 
 
-def _replace(path: Path, write) -> None:
-    """Make ``path`` by ``write(tmp)`` on a temporary file beside it, then rename it into place: a report or plot
-    that is killed or fails midway leaves the previous file whole, never a half-written one."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+_replace = replace_atomically
+"""A report or plot killed or failing midway leaves the old file whole (:func:`~ebeac.runio.replace_atomically`)."""
 
 
 def _write_text(path: Path, text: str) -> None:

@@ -35,18 +35,32 @@ class CheckpointError(UserInputError):
     """A checkpoint that is missing, corrupt, or from another env / heuristic set / algorithm."""
 
 
+def replace_atomically(path: Path, write) -> None:
+    """Make ``path`` by ``write(tmp)`` on a temporary file beside it, fsync it, then ``os.replace`` it into place: a
+    crash, kill or error midway leaves the previous file whole (or none), never a half-written one, and no
+    temporary file. Every file of a run, a sweep or a report is written through this."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        write(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def write_json(path: Path, data: dict[str, Any]) -> None:
-    """Write ``data`` to a temporary file, fsync, then ``os.replace``: the file is whole or its old self."""
+    """``data`` as indented JSON, written whole (:func:`replace_atomically`)."""
     _replace_text(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 
 def _replace_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    replace_atomically(path, lambda tmp: tmp.write_text(text, encoding="utf-8", newline=""))
 
 
 def read_config(run_dir: Path) -> dict[str, Any]:
@@ -66,14 +80,8 @@ def read_config(run_dir: Path) -> dict[str, Any]:
 
 
 def save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
-    """``torch.save`` to a temporary file, fsync, then ``os.replace``: a crash never leaves a half-written file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        torch.save(payload, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    """``torch.save``, written whole (:func:`replace_atomically`): a crash never leaves a half-written file."""
+    replace_atomically(path, lambda tmp: torch.save(payload, tmp))
 
 
 def checkpoint_path(run_dir_or_checkpoint: str | Path, name: str = AGENT_FILE) -> Path:

@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from ebeac import runio
-from ebeac.config import ALGOS, DEFAULT_EPSILON, TrainConfig, uses_heuristics
+from ebeac.config import ALGOS, DEFAULT_EPSILON, TrainConfig, config_differences, describe_differences, uses_heuristics
 
 log = logging.getLogger(__name__)
 STATUS_FILE = "trial.json"
@@ -135,26 +135,22 @@ def check_existing(name: str, cfg: TrainConfig) -> str:
     asks for more ``total_steps``: the trial must run on) or ``"none"``; ``ValueError`` if they differ otherwise."""
     path = Path(cfg.run_dir) / "config.json"
     try:
-        old = json.loads(json.dumps(TrainConfig.from_dict(json.loads(path.read_text())).to_dict()))
+        old = TrainConfig.from_dict(json.loads(path.read_text()))
+        diffs = config_differences(old.to_dict(), cfg.to_dict(), _MAY_DIFFER)
     except (OSError, ValueError, TypeError):
         return "none"  # no usable config.json: the trial starts again or resumes from its checkpoint's copy
-    new = json.loads(json.dumps(cfg.to_dict()))
-    diff = [k for k in sorted(set(old) | set(new)) if k not in _MAY_DIFFER and old.get(k) != new.get(k)]
-    if diff:
-        shown = ", ".join(f"{k}={old.get(k)!r} (sweep: {new.get(k)!r})" for k in diff[:4])
+    if diffs:
         raise ValueError(
-            f"trial {name} was run with other settings: {shown}{' ...' if len(diff) > 4 else ''}; give the trial's "
+            f"trial {name} was run with other settings: {describe_differences(diffs, 'sweep')}; give the trial's "
             f"settings or another --sweep-dir"
         )
-    done = _progress(Path(cfg.run_dir))
-    if new["total_steps"] < old["total_steps"] and (
-        trial_status(Path(cfg.run_dir)) == "finished" or done > new["total_steps"]
-    ):
+    done, before, asked = _progress(Path(cfg.run_dir)), old.total_steps, cfg.total_steps
+    if asked < before and (trial_status(Path(cfg.run_dir)) == "finished" or done > asked):
         raise ValueError(
-            f"trial {name} has total_steps={old['total_steps']} (run to {done}), the sweep asks {new['total_steps']}; "
-            f"give total_steps={old['total_steps']} or another --sweep-dir"
+            f"trial {name} has total_steps={before} (run to {done}), the sweep asks {asked}; "
+            f"give total_steps={before} or another --sweep-dir"
         )
-    return "longer" if new["total_steps"] > old["total_steps"] else "same"
+    return "longer" if asked > before else "same"
 
 
 def _progress(run_dir: Path) -> int:
@@ -337,6 +333,8 @@ def _as_list(data: dict[str, Any], key: str, kind: type, example: str) -> None:
         value = value.split(",")
     if isinstance(value, kind | int | float | str) and not isinstance(value, list):
         value = [value]
+    if kind is float and isinstance(value, list):
+        value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value]
     if not isinstance(value, list) or not all(isinstance(v, kind) and not isinstance(v, bool) for v in value):
         raise ValueError(f"{key} must be a list of {kind.__name__}s, e.g. {example}; got {data[key]!r}")
     data[key] = value
@@ -368,10 +366,6 @@ def build_spec(args: argparse.Namespace) -> SweepSpec:
     _as_list(data, "algos", str, "[sac, ebeac:0.1]")
     _as_list(data, "heuristics", str, '["distance,alignment,grasp", all]')
     _as_list(data, "seeds", int, "[0, 1, 2]")
-    if isinstance(data.get("epsilons"), int | float) and not isinstance(data["epsilons"], bool):
-        data["epsilons"] = [data["epsilons"]]
-    if isinstance(data.get("epsilons"), list):
-        data["epsilons"] = [float(e) if isinstance(e, int) and not isinstance(e, bool) else e for e in data["epsilons"]]
     _as_list(data, "epsilons", float, "[0.1, 0.2]")
     if any(s < 0 for s in data.get("seeds") or []):
         raise ValueError(f"seeds must be >= 0, got {data['seeds']}")

@@ -20,7 +20,6 @@ from __future__ import annotations
 import collections
 import contextlib
 import errno
-import json
 import logging
 import math
 import os
@@ -37,7 +36,14 @@ from ebeac import runio
 from ebeac.agent import Agent
 from ebeac.buffer import ReplayBuffer
 from ebeac.collect import FIELDS, CollectorPool, actor_weights
-from ebeac.config import HEADLINE_POLICY, TrainConfig, uses_heuristics, uses_skills
+from ebeac.config import (
+    HEADLINE_POLICY,
+    TrainConfig,
+    config_differences,
+    describe_differences,
+    uses_heuristics,
+    uses_skills,
+)
 from ebeac.envs import (
     EnvSpecError,
     check_env_id,
@@ -699,21 +705,15 @@ def _tb_tag(key: str) -> str:
 
 def _check_same_config(current: dict[str, Any], saved: dict[str, Any], ignore: set[str], where: Path) -> None:
     """Raise :class:`~ebeac.runio.CheckpointError` if ``config.json`` and the checkpoint's config differ outside
-    ``ignore`` (both normalised through :class:`TrainConfig` and JSON, so defaults and tuples compare equal)."""
-
-    def normal(data: dict[str, Any]) -> dict[str, Any]:
-        try:
-            return json.loads(json.dumps(TrainConfig.from_dict(dict(data)).to_dict()))
-        except (TypeError, ValueError) as exc:
-            raise runio.CheckpointError(f"{where}: unreadable configuration ({exc})") from None
-
-    a, b = normal(current), normal(saved)
-    diff = [k for k in sorted(set(a) | set(b)) if k not in ignore and a.get(k) != b.get(k)]
-    if diff:
-        shown = ", ".join(f"{k}={a.get(k)!r} (checkpoint: {b.get(k)!r})" for k in diff[:4])
+    ``ignore`` (:func:`ebeac.config.config_differences`)."""
+    try:
+        diffs = config_differences(current, saved, ignore)
+    except (TypeError, ValueError) as exc:
+        raise runio.CheckpointError(f"{where}: unreadable configuration ({exc})") from None
+    if diffs:
         raise runio.CheckpointError(
-            f"{where}/config.json differs from the configuration its checkpoint was trained with: {shown}"
-            f"{' ...' if len(diff) > 4 else ''}; restore it, or start a new run"
+            f"{where}/config.json differs from the configuration its checkpoint was trained with: "
+            f"{describe_differences(diffs, 'checkpoint')}; restore it, or start a new run"
         )
 
 

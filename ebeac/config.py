@@ -213,6 +213,11 @@ class TrainConfig:
         assert self.epsilon is not None
         if not 0.0 <= self.epsilon <= 1.0:
             raise ValueError(f"epsilon must be in [0, 1], got {self.epsilon}")
+        if not uses_heuristics(self.algo) and self.epsilon != 0.0:
+            raise ValueError(
+                f"epsilon applies to the EBE-AC algos only (ebeac, ebeac-diayn); {self.algo} has no π_z to mix in, "
+                f"got epsilon={self.epsilon}"
+            )
         if uses_heuristics(self.algo) and not self.heuristics.strip():
             raise ValueError(f"algo {self.algo!r} needs a non-empty --heuristics set (e.g. distance,alignment,grasp)")
         positive = ("total_steps", "num_envs", "batch_size", "hidden", "depth", "eval_every", "buffer_size")

@@ -83,6 +83,8 @@ def _parse_algo(token: str) -> tuple[str, float | None]:
     name = name.strip()
     if name not in ALGOS:
         raise ValueError(f"unknown algo {name!r}; valid: {', '.join(ALGOS)}")
+    if eps and not uses_heuristics(name):
+        raise ValueError(f"{token.strip()!r}: an ε (algo:eps) applies to ebeac and ebeac-diayn only; write {name!r}")
     return name, (float(eps) if eps else None)
 
 

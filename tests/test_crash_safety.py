@@ -209,6 +209,7 @@ def test_a_sweep_keeps_checkpoints_it_cannot_read(tmp_path, monkeypatch):
         (["--set", "epsilon=0.3"], None, "give epsilon by --epsilons"),
         (["--set", "total_steps=abc"], None, "total_steps must be an integer, got 'abc'"),
         (["--seeds", "-1"], None, "seeds must be >= 0"),
+        (["--algos", "sac:0.3"], None, "an ε (algo:eps) applies to ebeac and ebeac-diayn only"),
         ([], "algos: [sac\nseeds: [0", "not valid YAML"),
         ([], "algos: sac\nepsilons: 0.3\nheuristics: distance,grasp\n", None),
         ([], "algos: [sac]\nheuristics: {a: 1}\n", "heuristics must be a list of strs"),

@@ -120,6 +120,7 @@ def _error_line(capsys) -> str:
         (["--heuristics", "norm,norm"], "repeated"),
         (["--epsilon", "1.5"], "epsilon must be in [0, 1]"),
         (["--epsilon", "-0.1"], "epsilon must be in [0, 1]"),
+        (["--algo", "sac", "--epsilon", "0.5"], "epsilon applies to the EBE-AC algos only"),
         (["--algo", "ebeac", "--heuristics", ""], "non-empty --heuristics"),
         (["--total-steps", "abc"], "invalid int value"),
         (["--matmul-precision", "low"], "valid: highest, high, medium"),

@@ -1,7 +1,9 @@
 """Post-hoc (exploratory) split of every EBE-AC(0.1) 100k-step run by whether z contains the `com` family: π_z's and
 π_s's mean success over all evaluations, IQM with 95% bootstrap CI per side, and the one-sided exact permutation
 p-value of "with com is better"; then the same among the five-family (leave-one-out) sets only, which all have the
-same size of z but one. Reads the committed trials; writes results/ablation-100k/com_split.txt:
+same size of z but one. Only the runs that formed the hypothesis: the ablation's seeds 0 and 1 and the comparison's
+three default-set runs (seed 2 of the ablation tests it: com_confirm.py). Reads the committed trials; writes
+results/ablation-100k/com_split.txt:
     python results/ablation-100k/com_split.py"""
 
 import csv
@@ -14,7 +16,7 @@ import numpy as np
 from ebeac.stats import bootstrap_ci, iqm, permutation_p_value
 
 ALL = "distance,alignment,grasp,com,reachability,plan"
-runs = sorted(glob.glob("results/ablation-100k/trials/*")) + sorted(
+runs = sorted(glob.glob("results/ablation-100k/trials/*-s[01]")) + sorted(
     glob.glob("results/paper-100k/trials/ebeac-eps0.1-*")
 )
 lines = []

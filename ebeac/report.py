@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ebeac.runio import replace_atomically
+from ebeac.runio import replace_atomically, write_text_atomically
 from ebeac.stats import bootstrap_ci, iqm, permutation_p_value, probability_of_improvement, two_sample_bootstrap_ci
 
 log = logging.getLogger(__name__)
@@ -416,7 +416,7 @@ def write_claims(groups, out: Path, diayn_lambda: float | None = None) -> str:
     lines += ["", "| claim | verdict | comparisons | detail |", "|---|---|---|---|"]
     lines += [f"| {v['claim']} | **{v['verdict']}** | {v['comparisons']} | {v.get('detail', '')} |" for v in verdicts]
     md = "\n".join(lines) + "\n"
-    _write_text(out / "claims.md", md)
+    write_text_atomically(out / "claims.md", md)
     return md
 
 
@@ -568,16 +568,8 @@ def write_ablation(groups, out: Path) -> str:
     else:
         _remove_stale(out, ("ablation_families.csv",))
     md = "\n".join(lines) + "\n"
-    _write_text(out / "ablation.md", md)
+    write_text_atomically(out / "ablation.md", md)
     return md
-
-
-_replace = replace_atomically
-"""A report or plot killed or failing midway leaves the old file whole (:func:`~ebeac.runio.replace_atomically`)."""
-
-
-def _write_text(path: Path, text: str) -> None:
-    _replace(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
 def _write_csv(path: Path, header: list[str], rows) -> None:
@@ -585,7 +577,7 @@ def _write_csv(path: Path, header: list[str], rows) -> None:
     writer = csv.writer(buf)
     writer.writerow(header)
     writer.writerows(rows)
-    _replace(path, lambda tmp: tmp.write_bytes(buf.getvalue().encode()))
+    write_text_atomically(path, buf.getvalue())
 
 
 def _remove_stale(out: Path, names: tuple[str, ...]) -> None:
@@ -604,7 +596,7 @@ def write_table(rows: list[dict], out: Path) -> str:
     keys = list(rows[0]) if rows else []
     _write_csv(out / "table.csv", keys, ([r[k] for k in keys] for r in rows))
     md = "\n".join(_markdown(rows)) + "\n" if rows else ""
-    _write_text(out / "table.md", md)
+    write_text_atomically(out / "table.md", md)
     return md
 
 
@@ -665,7 +657,7 @@ def plot(groups, out: Path) -> list[Path]:
         ax.legend(fontsize=8)
     fig.tight_layout()
     fig2 = out / "fig2.png"
-    _replace(fig2, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    replace_atomically(fig2, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
@@ -686,7 +678,7 @@ def plot(groups, out: Path) -> list[Path]:
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     fig3 = out / "fig3.png"
-    _replace(fig3, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    replace_atomically(fig3, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
     paths = [fig2, fig3, out / "curves.csv"]
     ablation = plot_ablation(groups, out, plt)
@@ -735,7 +727,7 @@ def plot_ablation(groups, out: Path, plt) -> Path | None:
     fig.suptitle("Heuristic ablation: headline policy (π_s) success", fontsize=10)
     fig.tight_layout()
     path = out / "ablation.png"
-    _replace(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    replace_atomically(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
     return path
 
@@ -794,7 +786,7 @@ def _main(argv, prog: str, action, configure=None) -> int:
 
 
 def save_trials(groups, folder: Path) -> None:
-    """Copy every run's small metric files to ``folder/<run name>`` (each written whole, :func:`_replace`)."""
+    """Copy every run's small metric files to ``folder/<run name>``, each written whole (:func:`replace_atomically`)."""
     for runs in groups.values():
         for run in runs:
             src, dst = Path(run["dir"]), folder / Path(run["dir"]).name
@@ -803,7 +795,7 @@ def save_trials(groups, folder: Path) -> None:
             for name in ("config.json", "metrics.csv", "trial.json"):
                 if (src / name).is_file():
                     data = (src / name).read_bytes()
-                    _replace(dst / name, lambda tmp, data=data: tmp.write_bytes(data))
+                    replace_atomically(dst / name, lambda tmp, data=data: tmp.write_bytes(data))
             if run["train"] is not None:
                 steps, returns = run["train"]
                 rows = ((int(s), f"{r:.6g}") for s, r in zip(steps, returns, strict=True))

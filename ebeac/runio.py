@@ -56,10 +56,11 @@ def replace_atomically(path: Path, write) -> None:
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
     """``data`` as indented JSON, written whole (:func:`replace_atomically`)."""
-    _replace_text(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+    write_text_atomically(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 
-def _replace_text(path: Path, text: str) -> None:
+def write_text_atomically(path: Path, text: str) -> None:
+    """``text`` as UTF-8, newlines untranslated, written whole (:func:`replace_atomically`)."""
     replace_atomically(path, lambda tmp: tmp.write_text(text, encoding="utf-8", newline=""))
 
 
@@ -135,7 +136,7 @@ class MetricsCSV:
         self.rows: list[dict[str, str]] = [dict(r) for r in rows or []]
         self.columns: list[str] | None = list(self.rows[0]) if self.rows else None
         if rows is not None:
-            _replace_text(path, _csv_text(self.columns, self.rows))
+            write_text_atomically(path, _csv_text(self.columns, self.rows))
         elif path.exists():
             path.unlink()
 

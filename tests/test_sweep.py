@@ -301,7 +301,7 @@ def test_report_files_are_replaced_whole_or_not_at_all(tmp_path, monkeypatch):
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        report._replace(path, half_then_fail)
+        report.replace_atomically(path, half_then_fail)
     assert path.read_bytes() == b"a,b\r\n1,2\r\n3,4\r\n" and sorted(p.name for p in tmp_path.iterdir()) == ["table.csv"]
 
 

@@ -20,25 +20,26 @@ FOLDERS = [Path("results/paper-100k/trials"), Path("results/paper-100k-5seeds/tr
 RUNS = {"EBE-AC(0.1)": "ebeac-eps0.1-distance+alignment+grasp-s{}", "SAC": "sac-s{}"}
 
 
-def finished_run(name: str) -> Path | None:
+def finished_run(name: str) -> tuple[Path, list[dict]] | None:
+    """The run's folder and its metrics rows, if it has reached TOTAL env steps in one of FOLDERS."""
     for folder in FOLDERS:
         d = folder / name
         if (d / "metrics.csv").exists():
             rows = list(csv.DictReader(open(d / "metrics.csv")))
             if rows and int(rows[-1]["env_steps"]) >= TOTAL:
-                return d
+                return d, rows
     return None
 
 
 def per_seed(label: str, seeds: range) -> tuple[np.ndarray, np.ndarray] | None:
     means, finals = [], []
     for seed in seeds:
-        d = finished_run(RUNS[label].format(seed))
-        if d is None:
+        run = finished_run(RUNS[label].format(seed))
+        if run is None:
             return None
+        d, rows = run
         cfg = json.loads((d / "config.json").read_text())
         assert cfg["seed"] == seed and cfg["total_steps"] == TOTAL, d
-        rows = list(csv.DictReader(open(d / "metrics.csv")))
         success = [float(r["eval_pi_s_success"]) for r in rows]
         means.append(np.mean(success))
         finals.append(success[-1])

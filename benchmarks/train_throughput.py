@@ -22,7 +22,9 @@ import tempfile
 from pathlib import Path
 
 
-def one(algo: str, env: str, utd: float, mode: str, precision: str, warmup: int, steps: int, out: Path) -> dict:
+def one(
+    algo: str, env: str, utd: float, mode: str, precision: str, warmup: int, steps: int, out: Path, threads: int = 1
+) -> dict:
     from ebeac.config import TrainConfig
     from ebeac.train import Trainer
 
@@ -30,7 +32,7 @@ def one(algo: str, env: str, utd: float, mode: str, precision: str, warmup: int,
         algo=algo, env_id=env, utd=utd, overlap=mode == "overlap", matmul_precision=precision, learning_starts=warmup,
         collectors=int(mode[len("collectors"):]) if mode.startswith("collectors") else 0,
         eval_every=warmup, total_steps=warmup + steps, eval_episodes=0, replays=False, tensorboard=False,
-        progress=False, seed=0, run_dir=str(out),
+        progress=False, seed=0, run_dir=str(out), torch_threads=threads,
     )  # fmt: skip
     row = Trainer(config).train()
     return {"env_steps_per_s": row["env_steps_per_s"], "updates_per_s": row["updates_per_s"]}
@@ -46,36 +48,58 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=1000, help="random steps first (not timed)")
     parser.add_argument("--steps", type=int, default=1500, help="timed steps per setting")
     parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--threads", default="1", help="comma-separated learner torch thread counts (torch_threads)")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
     modes = args.modes.split(",")
     for mode in modes:
         if mode not in ("sequential", "overlap") and not (mode.startswith("collectors") and mode[10:].isdigit()):
             parser.error(f"unknown mode {mode!r}; valid: sequential, overlap, collectorsN (N >= 1)")
-    settings = [(float(u), m, p) for p in args.precision.split(",") for u in args.utd.split(",") for m in modes]
+    threads = [int(x) for x in args.threads.split(",")]
+    settings = [
+        (float(u), m, p, k)
+        for p in args.precision.split(",")
+        for u in args.utd.split(",")
+        for k in threads
+        for m in modes
+    ]
     rates: dict[str, list[dict]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.rounds):
-            for utd, mode, precision in settings:
-                name = f"utd{utd:g}-{mode}-{precision}"
+            for utd, mode, precision, k in settings:
+                name = _name(utd, mode, precision, k)
                 out = Path(tmp) / f"{name}-{r}"
-                result = one(args.algo, args.env, utd, mode, precision, args.warmup, args.steps, out)
+                result = one(args.algo, args.env, utd, mode, precision, args.warmup, args.steps, out, k)
                 rates.setdefault(name, []).append(result)
                 print(name, json.dumps({k: round(v, 1) for k, v in result.items()}), flush=True)
-    summary: dict = {"algo": args.algo, "env": args.env, "steps": args.steps, "rounds": args.rounds, "settings": {}}
+    summary: dict = {"algo": args.algo, "env": args.env, "steps": args.steps, "rounds": args.rounds, "cpu": _cpu(),
+                     "settings": {}}  # fmt: skip
     for name, rs in rates.items():
         summary["settings"][name] = {
             key: round(statistics.median(r[key] for r in rs), 1) for key in ("env_steps_per_s", "updates_per_s")
         }
     speedups = {}
-    if "sequential" in modes:
-        for utd, mode, precision in settings:
-            if mode != "sequential":
-                on = summary["settings"][f"utd{utd:g}-{mode}-{precision}"]["env_steps_per_s"]
-                off = summary["settings"][f"utd{utd:g}-sequential-{precision}"]["env_steps_per_s"]
-                speedups[f"utd{utd:g}-{mode}-{precision}"] = round(on / off, 3)
+    if "sequential" in modes:  # over sequential collection with 1 learner thread (the default), same UTD and precision
+        for utd, mode, precision, k in settings:
+            base = _name(utd, "sequential", precision, threads[0])
+            if (mode, k) != ("sequential", threads[0]):
+                on = summary["settings"][_name(utd, mode, precision, k)]["env_steps_per_s"]
+                speedups[_name(utd, mode, precision, k)] = round(on / summary["settings"][base]["env_steps_per_s"], 3)
     summary["speedup"] = speedups
     print(json.dumps(summary))
+
+
+def _name(utd: float, mode: str, precision: str, threads: int) -> str:
+    """``utd0.5-collectors1-highest`` (1 learner thread, the default), ``...-t2`` for 2 threads."""
+    return f"utd{utd:g}-{mode}-{precision}" + (f"-t{threads}" if threads != 1 else "")
+
+
+def _cpu() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), "unknown")
+    except OSError:
+        return "unknown"
 
 
 if __name__ == "__main__":

@@ -94,11 +94,7 @@ class ArmCubeEnv(gym.Env):
         self.action_mode = action_mode
         self.render_mode = render_mode
         self.physics = physics or PhysicsConfig()
-        meshcat = None
-        if render_mode == "human" or record:
-            from pydrake.geometry import StartMeshcat
-
-            meshcat = StartMeshcat()
+        meshcat = _start_meshcat(announce=render_mode == "human") if render_mode == "human" or record else None
         self.scene = Scene(self.physics, rgb=render_mode == "rgb_array", meshcat=meshcat)
         self.observation_layout = dict(OBSERVATION_LAYOUT)
         self.observation_space = gym.spaces.Box(_OBS_LOW, _OBS_HIGH, dtype=np.float32)
@@ -347,6 +343,42 @@ class ArmCubeEnv(gym.Env):
             del scene
             gc.collect()
         super().close()
+
+
+MESHCAT_HOST = "localhost"
+"""Meshcat servers listen on this interface only (Drake's default, ``"*"``, is every interface)."""
+_meshcat_announced = False
+
+
+class _DropListening(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith("Meshcat listening")
+
+
+def _start_meshcat(announce: bool):
+    """A Meshcat server on :data:`MESHCAT_HOST` (next free port from 7000).
+
+    Drake logs "Meshcat listening for connections at URL" for each one. A replay-only Meshcat (``record=True``: it is
+    only read back through ``StaticHtml``) logs it for the first one of the process only, so that a process making
+    several (a sweep's Ray worker: one per trial; tests) says it once; later ones log the URL at DEBUG here.
+    ``announce`` (``render_mode="human"``, where the URL is what the user opens) always logs it.
+    """
+    global _meshcat_announced
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    params = MeshcatParams(host=MESHCAT_HOST)
+    if announce or not _meshcat_announced:
+        meshcat = Meshcat(params)
+    else:
+        drake_log, quiet = logging.getLogger("drake"), _DropListening()
+        drake_log.addFilter(quiet)  # Drake logs it synchronously, on this thread, while constructing
+        try:
+            meshcat = Meshcat(params)
+        finally:
+            drake_log.removeFilter(quiet)
+        log.debug("Meshcat listening for connections at %s", meshcat.web_url())
+    _meshcat_announced = True
+    return meshcat
 
 
 def _zero_spatial_velocity():

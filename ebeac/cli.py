@@ -11,6 +11,7 @@ import ast
 import dataclasses
 import inspect
 import logging
+import re
 import sys
 import types
 from collections.abc import Sequence
@@ -45,6 +46,32 @@ def field_docs(cls: type) -> dict[str, str]:
     return docs
 
 
+_ROLE = re.compile(r":[a-z]+(?::[a-z]+)?:`(~?)([^`<]*?)\s*(?:<([^`>]*)>)?`")
+_LITERAL = re.compile(r"``(.+?)``")
+
+
+def plain_text(rst: str) -> str:
+    """Docstring reST as plain text for ``--help``: literals lose their double backticks, a cross-reference role
+    becomes the name it refers to (its last part with ``~``; its title when it has one)."""
+
+    def role(m: re.Match[str]) -> str:
+        tilde, title, target = m.groups()
+        if target is not None and title:  # :role:`title <target>`
+            return title
+        name = target if target is not None else title
+        return name.rsplit(".", 1)[-1] if tilde else name
+
+    return _LITERAL.sub(r"\1", _ROLE.sub(role, rst))
+
+
+def preset_help() -> str:
+    """``--preset`` help: each preset of :data:`ebeac.config.PRESETS` and the fields it sets."""
+    listed = "; ".join(
+        f"{name}: " + ", ".join(f"{key}={value}" for key, value in values.items()) for name, values in PRESETS.items()
+    )
+    return f"named defaults (flags given on the command line still win): {listed}"
+
+
 def _base_type(hint: Any) -> Any:
     if get_origin(hint) in (Union, types.UnionType):
         args = [a for a in get_args(hint) if a is not type(None)]
@@ -55,7 +82,12 @@ def _base_type(hint: Any) -> Any:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ebeac-train", description="Train SAC, EBE-AC, DIAYN or EBE-AC + DIAYN.")
     parser.add_argument("--resume", metavar="RUN_DIR", default=argparse.SUPPRESS, help="continue a run exactly")
-    parser.add_argument("--preset", choices=sorted(PRESETS), default=argparse.SUPPRESS, help="named defaults")
+    parser.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        default=argparse.SUPPRESS,
+        help=preset_help().replace("%", "%%"),
+    )
     docs, hints = field_docs(TrainConfig), get_type_hints(TrainConfig)
     for f in dataclasses.fields(TrainConfig):
         if f.name in SKIPPED:
@@ -63,7 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
         flags = FLAG_NAMES.get(f.name, ["--" + f.name.replace("_", "-")])
         kind = _base_type(hints[f.name])
         default = f.default
-        help_text = f"{docs.get(f.name, '')} (default: {default})".replace("%", "%%")
+        help_text = f"{plain_text(docs.get(f.name, ''))} (default: {default})".replace("%", "%%")
         kwargs: dict[str, Any] = {"dest": f.name, "default": argparse.SUPPRESS, "help": help_text}
         if kind is bool:
             kwargs["action"] = argparse.BooleanOptionalAction
@@ -79,6 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ebeac-train``; returns the exit status (2 for a user's mistake)."""
     from ebeac.envs import EnvSpecError
+    from ebeac.interrupt import Interrupted
     from ebeac.runio import UserInputError
     from ebeac.train import NonFiniteLossError, Trainer
 
@@ -100,13 +133,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     from tqdm.contrib.logging import logging_redirect_tqdm
 
-    print(f"run dir: {trainer.run_dir}")
+    print(f"run dir: {trainer.run_dir}", flush=True)
     try:
         with logging_redirect_tqdm():
             row = trainer.train()
     except NonFiniteLossError as exc:
         print(f"ebeac-train: error: {exc}", file=sys.stderr)
         return 1
+    except Interrupted as exc:
+        print(exc, file=sys.stderr)
+        return exc.exit_status
+    except KeyboardInterrupt:  # a second Ctrl-C before the checkpoint was written
+        print(
+            f"ebeac-train: stopped at once; resume from the last checkpoint with: ebeac-train --resume "
+            f"{trainer.run_dir}",
+            file=sys.stderr,
+        )
+        return 130
     if row:
         print(
             f"done: env_steps={row['env_steps']} headline success={row.get('eval_headline_success', float('nan')):.2f} "

@@ -23,6 +23,7 @@ import torch
 from ebeac.agent import Agent
 from ebeac.config import TrainConfig, uses_heuristics, uses_skills
 from ebeac.envs import episode_success, make_env, obs_dims, split_obs
+from ebeac.interrupt import ignore_stop_signals
 
 FIELDS = ("m", "s", "z", "a", "r", "next_s", "next_z", "terminated", "skill")
 """The replay fields of a chunk (``ebeac.buffer.Batch``), each an array with one row per step."""
@@ -105,6 +106,7 @@ class _Collector:
 
 def _serve(conn: Connection, config_dict: dict[str, Any]) -> None:
     collector = None
+    ignore_stop_signals()  # the trainer decides when to stop (ebeac.interrupt); it closes the pipe
     try:
         torch.set_num_threads(1)
         config = TrainConfig.from_dict(config_dict)

@@ -18,6 +18,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ebeac.interrupt import ignore_stop_signals
+
 SAME_STEP_AUTORESET = tuple(int(x) for x in gym.__version__.split(".")[:2]) >= (1, 1)
 """Gymnasium >= 1.1 vector envs can autoreset in the same step and report ``final_obs``; we require that mode."""
 
@@ -45,6 +47,38 @@ def check_env_id(env_id: str) -> None:
         gym.spec(env_id)
     except gym.error.Error as exc:
         raise EnvSpecError(f"unknown environment {env_id!r}: {exc}") from None
+
+
+def check_env_pair(env_id: str, heuristics: str, algo: str, needs_z: bool) -> None:
+    """Raise :class:`EnvSpecError` (one line) if ``algo`` cannot work on ``env_id``: an unregistered id, an action
+    space that is not a ``Box`` (these learners are continuous-action), or, for an algorithm with π_z (``needs_z``),
+    an env with no heuristic layout for ``heuristics``. Builds one env to look at its spaces, and closes it."""
+    check_env_id(env_id)
+    try:
+        env = make_env(env_id, heuristics if needs_z else "")
+    except EnvSpecError:
+        raise
+    except (ValueError, TypeError, gym.error.Error) as exc:
+        if needs_z and not isinstance(exc, gym.error.Error):
+            raise EnvSpecError(
+                f"{algo} needs heuristic features z, and {env_id} has no heuristic layout ({exc}); use a drake_env "
+                f"env (drake_env/PickAndLift-v0, drake_env/Reach-v0), or sac/diayn, which work on any Box env"
+            ) from None
+        raise EnvSpecError(f"{env_id} cannot be made: {exc}") from None
+    try:
+        space = env.action_space
+        if not isinstance(space, spaces.Box):
+            raise EnvSpecError(
+                f"{env_id} has a {space} action space; {algo} needs a continuous Box action space (Discrete, "
+                f"MultiDiscrete and other spaces are not supported)"
+            )
+        if needs_z and obs_dims(env.observation_space)[1] == 0:
+            raise EnvSpecError(
+                f"{env_id} with heuristics {heuristics!r} gives no heuristic features z, which {algo} needs; "
+                f"give a non-empty --heuristics set"
+            )
+    finally:
+        env.close()
 
 
 def parse_heuristics(spec: str) -> tuple[str, ...]:
@@ -111,7 +145,18 @@ def make_vector_env(
     mode = gym.vector.AutoresetMode.SAME_STEP
     if not (num_envs > 1 if asynchronous is None else asynchronous):
         return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode)
-    return gym.vector.AsyncVectorEnv(fns, autoreset_mode=mode)
+    return gym.vector.AsyncVectorEnv([_in_worker(fn) for fn in fns], autoreset_mode=mode)
+
+
+def _in_worker(fn: Callable[[], gym.Env]) -> Callable[[], gym.Env]:
+    """``fn`` run in a vector-env worker process, which ignores SIGINT/SIGTERM: a Ctrl-C reaches the whole process
+    group, and the trainer stops its workers itself after writing its checkpoint (``ebeac.interrupt``)."""
+
+    def thunk() -> gym.Env:
+        ignore_stop_signals()
+        return fn()
+
+    return thunk
 
 
 def obs_dims(space: spaces.Space) -> tuple[int, int]:

@@ -17,7 +17,8 @@ interquartile mean with 95% percentile-bootstrap bands (:mod:`ebeac.stats`).
   with ``ablation.csv`` and ``ablation_families.csv`` (:func:`ablation_rows`), which ``ebeac-plot`` draws as
   ``ablation.png``.
 
-Curves are linearly interpolated onto a common episode grid that every run of the group covers.
+Curves are linearly interpolated onto a common episode grid that every run of the group covers. Both commands
+print ``wrote PATH`` on stdout for each file they write (``ebeac-report`` after its tables).
 """
 
 from __future__ import annotations
@@ -34,10 +35,27 @@ from pathlib import Path
 
 import numpy as np
 
-from ebeac.runio import replace_atomically, write_text_atomically
+from ebeac import runio
 from ebeac.stats import bootstrap_ci, iqm, permutation_p_value, probability_of_improvement, two_sample_bootstrap_ci
 
 log = logging.getLogger(__name__)
+
+_written: list[Path] | None = None
+"""The files written so far by the running ``ebeac-report`` / ``ebeac-plot`` (:func:`_main` prints them); None
+outside one."""
+
+
+def replace_atomically(path: Path, write) -> None:
+    """:func:`ebeac.runio.replace_atomically`, noting ``path`` among the files this command wrote."""
+    runio.replace_atomically(path, write)
+    if _written is not None:
+        _written.append(Path(path))
+
+
+def write_text_atomically(path: Path, text: str) -> None:
+    """:func:`ebeac.runio.write_text_atomically`, noted likewise."""
+    replace_atomically(path, lambda tmp: tmp.write_text(text, encoding="utf-8", newline=""))
+
 
 RANGE2_RETURN = 0.0
 RANGE3_RETURN = 100.0
@@ -608,6 +626,12 @@ def _band(ax, grid, values, label, linestyle="-"):
         ax.fill_between(grid, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
 
 
+def _legend(ax, **kwargs) -> None:
+    """A legend if ``ax`` has labelled artists (else matplotlib warns "No artists with labels found")."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8, **kwargs)
+
+
 def plot(groups, out: Path) -> list[Path]:
     import matplotlib
 
@@ -654,7 +678,7 @@ def plot(groups, out: Path) -> list[Path]:
             title="Training episode reward (behaviour policy)",
         )
     for ax in axes[::2]:  # the third panel has its own colour order
-        ax.legend(fontsize=8)
+        _legend(ax)
     fig.tight_layout()
     fig2 = out / "fig2.png"
     replace_atomically(fig2, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
@@ -675,7 +699,7 @@ def plot(groups, out: Path) -> list[Path]:
     for ax, title in zip(axes, ("w_s", "w_z", "w_z − w_s"), strict=True):
         ax.set(xlabel="training episodes", title=title)
     axes[2].axhline(0.0, color="grey", lw=0.8, ls="--")
-    axes[0].legend(fontsize=8)
+    _legend(axes[0])  # no EBE-AC run: nothing drawn
     fig.tight_layout()
     fig3 = out / "fig3.png"
     replace_atomically(fig3, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
@@ -713,7 +737,7 @@ def plot_ablation(groups, out: Path, plt) -> Path | None:
         if stats is not None:
             ax.axvspan(stats[1], stats[2], color="grey", alpha=0.2, linewidth=0)
             ax.axvline(stats[0], color="grey", lw=1.0, label=f"SAC (n={len(sac)})")
-            ax.legend(fontsize=8, loc="lower right")
+            _legend(ax, loc="lower right")
         for yi, (_, _, _, runs) in zip(y, rows, strict=True):
             values = _per_run(runs, metric)
             ax.plot(values, np.full(values.size, yi), "o", color="C0", alpha=0.45, ms=4)
@@ -779,9 +803,16 @@ def _main(argv, prog: str, action, configure=None) -> int:
     except (FileNotFoundError, KeyError, ValueError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
-    if args.save_trials:
-        save_trials(groups, Path(args.out) / "trials")
-    action(groups, Path(args.out), args)
+    global _written
+    _written = written = []
+    try:
+        if args.save_trials:
+            save_trials(groups, Path(args.out) / "trials")
+        action(groups, Path(args.out), args)
+    finally:
+        _written = None
+    for path in written:
+        print(f"wrote {path}")
     return 0
 
 
@@ -804,8 +835,7 @@ def save_trials(groups, folder: Path) -> None:
 
 def plot_main(argv: list[str] | None = None) -> int:
     def action(groups, out, args):
-        for path in plot(groups, out):
-            print(path)
+        plot(groups, out)
 
     return _main(argv, "ebeac-plot", action)
 

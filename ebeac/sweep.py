@@ -37,6 +37,7 @@ from typing import Any
 
 from ebeac import runio
 from ebeac.config import ALGOS, DEFAULT_EPSILON, TrainConfig, config_differences, describe_differences, uses_heuristics
+from ebeac.envs import check_env_pair
 
 log = logging.getLogger(__name__)
 STATUS_FILE = "trial.json"
@@ -198,6 +199,7 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
     """Train (or resume) one trial; returns its status record. Runs inside a Ray task."""
     import torch
 
+    from ebeac.interrupt import Interrupted
     from ebeac.train import RunDirInUse, RunDirLock, Trainer
 
     torch.set_num_threads(max(1, int(cpus)))
@@ -229,6 +231,8 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
                 trainer = Trainer(TrainConfig.from_dict(config_dict), _lock=lock)
             row = trainer.train()
             record = {"status": "finished", "final": {k: v for k, v in row.items() if isinstance(v, int | float)}}
+        except Interrupted as exc:  # the sweep was stopped (ray.cancel): a checkpoint at this step was written
+            record = {"status": "interrupted", "env_steps": exc.env_steps}
         except Exception as exc:  # a failed trial is reported; the sweep goes on
             record = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
         record["wall_s"] = time.time() - t0
@@ -252,14 +256,46 @@ def _discard(run_dir: Path) -> Path:
     return target
 
 
-def run_sweep(spec: SweepSpec, address: str | None = None, dry_run: bool = False) -> dict[str, dict]:
-    """Run every unfinished trial of ``spec`` on Ray; returns ``{trial: status record}``."""
+def _init_ray(address: str | None) -> None:
+    """``ray.init`` for a sweep: connect to the cluster at ``address`` (or ``RAY_ADDRESS``), else start a local
+    Ray instance that listens on 127.0.0.1 only. Ray has no authentication, and a local sweep needs no network.
+
+    Ray binds every server (GCS, raylet: node and object manager, workers, runtime-env and dashboard agents,
+    metrics) to loopback only when the node's IP is loopback. ``ray.init`` turns ``_node_ip_address="127.0.0.1"``
+    back into the machine's address unless ``ray._private.ray_constants.ENABLE_RAY_CLUSTER`` is false (Ray's
+    setting on macOS and Windows; ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, read when ray is first imported), so it
+    is made false for this call only. tests/test_sweep_network.py checks every listening socket.
+    """
+    import ray
+    from ray._private import ray_constants
+
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    options = dict(include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
+    if address is None:
+        address = os.environ.get("RAY_ADDRESS") or None  # as ray.init itself reads it
+    if address not in (None, "local"):
+        ray.init(address=address, **options)
+        return
+    cluster = ray_constants.ENABLE_RAY_CLUSTER
+    ray_constants.ENABLE_RAY_CLUSTER = False
+    try:
+        ray.init(address="local", _node_ip_address="127.0.0.1", **options)
+    finally:
+        ray_constants.ENABLE_RAY_CLUSTER = cluster
+
+
+def run_sweep(
+    spec: SweepSpec, address: str | None = None, dry_run: bool = False, results: dict[str, dict] | None = None
+) -> dict[str, dict]:
+    """Run every unfinished trial of ``spec`` on Ray; returns ``{trial: status record}`` (also filled into
+    ``results`` as trials end, so a caller still has them when an interrupt propagates)."""
     trials = grid(spec)
     existing = {name: check_existing(name, cfg) for name, cfg in trials}  # ValueError before anything runs
     sweep_dir = Path(spec.sweep_dir)
     todo = [(n, c) for n, c in trials if trial_status(Path(c.run_dir)) != "finished" or existing[n] == "longer"]
     todo_names = {n for n, _ in todo}
-    results: dict[str, dict] = {n: {"status": "finished", "skipped": True} for n, _ in trials if n not in todo_names}
+    results = {} if results is None else results
+    results.update({n: {"status": "finished", "skipped": True} for n, _ in trials if n not in todo_names})
     log.info("sweep %s: %d trials, %d finished, %d to run", sweep_dir, len(trials), len(results), len(todo))
     for name, cfg in todo:
         results[name] = {"status": trial_status(Path(cfg.run_dir))}
@@ -271,8 +307,9 @@ def run_sweep(spec: SweepSpec, address: str | None = None, dry_run: bool = False
     runio.write_json(sweep_dir / "sweep.json", dataclasses.asdict(spec))
     import ray
 
-    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    ray.init(address=address, include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
+    handlers = _signal_handlers()
+    _init_ray(address)
+    _restore_signal_handlers(handlers)  # ray.init sets its own SIGTERM handler (sys.exit), over main()'s
     remote = ray.remote(num_cpus=spec.cpus_per_trial)(run_trial)
     futures = {remote.remote(cfg.to_dict(), spec.cpus_per_trial): name for name, cfg in todo}
     pending = list(futures)
@@ -291,13 +328,47 @@ def run_sweep(spec: SweepSpec, address: str | None = None, dry_run: bool = False
             results[name] = record
             log.info("trial %s: %s %s", name, record["status"], record.get("error", ""))
     except KeyboardInterrupt:
-        # Stop the running trials now (their last checkpoints stay; the next run of the sweep resumes them).
+        # Ask the running trials to stop: ray.cancel raises the interrupt in each task's worker, where the trainer
+        # (ebeac.interrupt) writes a checkpoint at its current step and the trial records "interrupted". Trials not
+        # started yet are dropped. One still running after STOP_GRACE_S is killed (it loses the segment since its
+        # last checkpoint, as a dead worker would).
         for future in pending:
+            ray.cancel(future, force=False)
+        _, late = ray.wait(pending, num_returns=len(pending), timeout=STOP_GRACE_S)
+        for future in late:
             ray.cancel(future, force=True)
+        for future in pending:
+            name = futures[future]
+            results[name] = _read_record(sweep_dir / name) or {"status": "interrupted"}
         raise
     finally:
         ray.shutdown()
     return results
+
+
+def _signal_handlers() -> dict[int, Any]:
+    return {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+
+def _restore_signal_handlers(handlers: dict[int, Any]) -> None:
+    """Put back the Python handlers of SIGINT/SIGTERM (main thread only; Python-level and C-level alike)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for sig, handler in handlers.items():
+        if handler is not None:
+            signal.signal(sig, handler)
+
+
+STOP_GRACE_S = 120.0
+"""Seconds an interrupted sweep waits for its running trials to write their checkpoints before killing them."""
+
+
+def _read_record(run_dir: Path) -> dict[str, Any] | None:
+    try:
+        record = json.loads((run_dir / STATUS_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    return record if isinstance(record, dict) else None
 
 
 def load_spec_file(path: str) -> dict[str, Any]:
@@ -396,8 +467,21 @@ def build_spec(args: argparse.Namespace) -> SweepSpec:
     return SweepSpec(**data)
 
 
+class _Stopped(KeyboardInterrupt):
+    """SIGINT or SIGTERM in the sweep's driver."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"signal {signum}")
+        self.signum = signum
+
+
+_RECEIVED: list[int] = []
+"""Signals the driver received (Ray's blocking calls may re-raise a plain ``KeyboardInterrupt`` in their place)."""
+
+
 def _interrupt(signum, frame):
-    raise KeyboardInterrupt(f"signal {signum}")
+    _RECEIVED.append(signum)
+    raise _Stopped(signum)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -434,16 +518,26 @@ def main(argv: list[str] | None = None) -> int:
 def _run(args: argparse.Namespace) -> int:
     try:
         spec = build_spec(args)
-        for name, cfg in grid(spec):
+        trials = grid(spec)
+        for name, cfg in trials:
             check_existing(name, cfg)
+        # Every env/algorithm pair that cannot work stops the sweep here, before Ray starts or a trial runs.
+        pairs = {(c.env_id, c.effective_heuristics, c.algo) for _, c in trials}
+        for env_id, hset, algo in sorted(pairs):
+            check_env_pair(env_id, hset, algo, uses_heuristics(algo))
     except (ValueError, OSError) as exc:
         print(f"ebeac-sweep: error: {exc}", file=sys.stderr)
         return 2
+    results: dict[str, dict] = {}
     try:
-        results = run_sweep(spec, address=args.address, dry_run=args.dry_run)
-    except KeyboardInterrupt:
+        results = run_sweep(spec, address=args.address, dry_run=args.dry_run, results=results)
+    except KeyboardInterrupt as exc:
+        for name in sorted(results):
+            record = results[name]
+            if record.get("status") == "interrupted" and "env_steps" in record:
+                print(f"ebeac-sweep: trial {name} interrupted at env_steps={record['env_steps']}", file=sys.stderr)
         print("ebeac-sweep: interrupted; run the same command again to resume", file=sys.stderr)
-        return 130
+        return 128 + int(getattr(exc, "signum", _RECEIVED[-1] if _RECEIVED else signal.SIGINT))
     failed = sorted(n for n, r in results.items() if r["status"] == "failed")
     for name in sorted(results):
         r = results[name]

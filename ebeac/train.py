@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import dataclasses
 import errno
 import logging
 import math
@@ -46,7 +47,7 @@ from ebeac.config import (
 )
 from ebeac.envs import (
     EnvSpecError,
-    check_env_id,
+    check_env_pair,
     episode_success,
     final_next_obs,
     make_env,
@@ -56,6 +57,7 @@ from ebeac.envs import (
     split_obs,
 )
 from ebeac.evaluate import evaluate_policy, summarise
+from ebeac.interrupt import Interrupted, StopRequest
 from ebeac.policy import Policy
 
 log = logging.getLogger(__name__)
@@ -65,6 +67,56 @@ UpdateHook = Callable[[int, dict[str, torch.Tensor]], None]
 
 class NonFiniteLossError(RuntimeError):
     """A loss became NaN/inf; training stopped before writing any checkpoint after it."""
+
+
+@dataclasses.dataclass
+class SegmentTally:
+    """What a training segment has collected and learned so far; its metrics row is made from it at the segment's end.
+
+    A checkpoint written on an interrupt (:class:`ebeac.interrupt.Interrupted`) records it, so that the row at the
+    segment's end still covers the whole segment after a resume.
+    """
+
+    sums: dict[str, torch.Tensor] = dataclasses.field(default_factory=dict)
+    """Sum of each update diagnostic (tensors: one host sync per segment)."""
+    updates: int = 0
+    steps: int = 0
+    m_total: int = 0
+    """Steps collected by π_z (m = 1)."""
+    returns: list[float] = dataclasses.field(default_factory=list)
+    successes: list[float] = dataclasses.field(default_factory=list)
+    wall_s: float = 0.0
+    """Wall seconds of the segment's collection and learning before an interrupt (for the rates of its row)."""
+
+    def add_update(self, info: dict[str, torch.Tensor]) -> None:
+        for key, value in info.items():
+            self.sums[key] = self.sums[key] + value if key in self.sums else value
+        self.updates += 1
+
+    def add_episode(self, ep_return: float, success: float) -> None:
+        self.returns.append(float(ep_return))
+        self.successes.append(float(success))
+
+    def means(self) -> dict[str, float]:
+        """The mean of each update diagnostic."""
+        if not self.sums:
+            return {}
+        keys = list(self.sums)
+        values = (torch.stack([self.sums[k].float().cpu() for k in keys]) / self.updates).tolist()
+        return dict(zip(keys, values, strict=True))
+
+    def state_dict(self) -> dict[str, Any]:
+        state = dataclasses.asdict(self)
+        state["sums"] = {k: v.detach().cpu().clone() for k, v in self.sums.items()}
+        return state
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any] | None, device: torch.device) -> SegmentTally:
+        if not state:
+            return cls()
+        data = dict(state)
+        data["sums"] = {k: v.to(device) for k, v in data["sums"].items()}
+        return cls(**data)
 
 
 def resolve_device(name: str) -> torch.device:
@@ -195,8 +247,9 @@ class Trainer:
         if config.torch_threads:
             torch.set_num_threads(config.torch_threads)
         torch.set_float32_matmul_precision(config.matmul_precision)
-        check_env_id(config.env_id)
         self.heuristic_names = parse_heuristics(config.effective_heuristics)
+        # Before any run directory exists: an env/algorithm pair that cannot work is one line (exit status 2).
+        check_env_pair(config.env_id, config.effective_heuristics, config.algo, uses_heuristics(config.algo))
         if config.run_dir:
             self.run_dir = Path(config.run_dir)
             if self.run_dir.exists() and not self.run_dir.is_dir():
@@ -241,6 +294,8 @@ class Trainer:
         self.counters: dict[str, Any] = {"env_steps": 0, "episodes": 0, "updates": 0, "segment": 0, "wall_s": 0.0}
         self.owed_updates = 0.0
         self.recent: collections.deque[tuple[float, float]] = collections.deque(maxlen=20)
+        self.tally = SegmentTally()  # the segment in progress (non-empty after a resume from an interrupt)
+        self.stop = StopRequest()
         self.metric_rows: list[dict[str, str]] | None = None  # a resumed run's metrics rows (from its checkpoint)
         self.metrics: runio.MetricsCSV | None = None
         self.resumed = _state is not None
@@ -335,6 +390,7 @@ class Trainer:
                 "owed_updates": self.owed_updates,
                 "recent": list(self.recent),
                 "metrics": list(self.metrics.rows) if self.metrics is not None else [],
+                "segment_tally": self.tally.state_dict() if self.tally.steps else None,
             },
             "rng": {
                 "numpy": self.rng.bit_generator.state,
@@ -359,6 +415,7 @@ class Trainer:
             self.counters.update(state["trainer"]["counters"])
             self.owed_updates = float(state["trainer"]["owed_updates"])
             self.recent.extend(tuple(x) for x in state["trainer"]["recent"])
+            self.tally = SegmentTally.from_state(state["trainer"].get("segment_tally"), self.device)
             rows = state["trainer"].get("metrics")  # absent in checkpoints written before it was recorded
             self.metric_rows = [dict(r) for r in rows] if rows is not None else None
             self.rng.bit_generator.state = state["rng"]["numpy"]
@@ -395,35 +452,54 @@ class Trainer:
                 # Nothing left to train: make agent.pt and the records match the checkpoint, report its last row.
                 self._save()
                 row = _parse_row(metrics.rows[-1]) if metrics.rows else {}
-            while c["env_steps"] < cfg.total_steps:
-                boundary = min((c["env_steps"] // cfg.eval_every + 1) * cfg.eval_every, cfg.total_steps)
-                t0 = time.perf_counter()
-                seg = self._run_segment(boundary, bar, writer)
-                self._check_finite()
-                seg_wall = time.perf_counter() - t0
-                row = self._evaluate(seg, seg_wall)
-                c["segment"] += 1
-                c["wall_s"] += time.perf_counter() - t0
-                row["wall_s"] = c["wall_s"]
-                metrics.write(row)
-                if writer is not None:
-                    for key, value in row.items():
-                        if key not in ("env_steps",) and isinstance(value, float | int) and math.isfinite(value):
-                            writer.add_scalar(_tb_tag(key), value, c["env_steps"])
-                    writer.flush()
-                self._save()
-                log.info(
-                    "env_steps=%d headline success=%.2f return=%.2f",
-                    c["env_steps"],
-                    row.get("eval_headline_success", math.nan),
-                    row.get("eval_headline_return", math.nan),
-                )
+            with self.stop:
+                row = self._loop(metrics, bar, writer) or row
         finally:
             if bar is not None:
                 bar.close()
             if writer is not None:
                 writer.close()
             self.close()
+        return row
+
+    def _loop(self, metrics: runio.MetricsCSV, bar, writer) -> dict[str, float]:
+        """Segments until ``total_steps`` (or a stop request: :class:`~ebeac.interrupt.Interrupted` after a
+        checkpoint at the step it stopped at); returns the last metrics row."""
+        cfg, c = self.config, self.counters
+        row: dict[str, float] = {}
+        while c["env_steps"] < cfg.total_steps:
+            boundary = min((c["env_steps"] // cfg.eval_every + 1) * cfg.eval_every, cfg.total_steps)
+            t0 = time.perf_counter()
+            self._run_segment(boundary, bar, writer)
+            self._check_finite()
+            tally = self.tally
+            if c["env_steps"] < boundary:  # a stop request: checkpoint here, mid-segment
+                part = time.perf_counter() - t0
+                tally.wall_s += part
+                c["wall_s"] += part
+                self._save()
+                raise Interrupted(self.stop.signum or 2, c["env_steps"], self.run_dir)
+            seg_wall = tally.wall_s + time.perf_counter() - t0
+            row = self._evaluate(tally, seg_wall)
+            self.tally = SegmentTally()
+            c["segment"] += 1
+            c["wall_s"] += time.perf_counter() - t0
+            row["wall_s"] = c["wall_s"]
+            metrics.write(row)
+            if writer is not None:
+                for key, value in row.items():
+                    if key not in ("env_steps",) and isinstance(value, float | int) and math.isfinite(value):
+                        writer.add_scalar(_tb_tag(key), value, c["env_steps"])
+                writer.flush()
+            self._save()
+            log.info(
+                "env_steps=%d headline success=%.2f return=%.2f",
+                c["env_steps"],
+                row.get("eval_headline_success", math.nan),
+                row.get("eval_headline_return", math.nan),
+            )
+            if self.stop.requested and c["env_steps"] < cfg.total_steps:  # it came during the evaluation
+                raise Interrupted(self.stop.signum or 2, c["env_steps"], self.run_dir)
         return row
 
     def __enter__(self) -> Trainer:
@@ -454,23 +530,27 @@ class Trainer:
             self.record_env = None
 
     def _segment_seed(self) -> int:
-        return int(np.random.SeedSequence([self.config.seed, self.counters["segment"]]).generate_state(1)[0])
+        return int(np.random.SeedSequence(self._segment_seed_words()).generate_state(1)[0])
 
-    def _run_segment(self, boundary: int, bar, writer) -> dict[str, Any]:
-        """Collect (and learn) until ``env_steps >= boundary``; returns segment statistics."""
+    def _segment_seed_words(self) -> list[int]:
+        """(seed, segment), and the env step too where the segment resumes after an interrupt: its episodes start
+        afresh there (the episode in progress at the interrupt was cut, as at a segment boundary)."""
+        words = [self.config.seed, self.counters["segment"]]
+        return words + [self.counters["env_steps"]] if self.tally.steps else words
+
+    def _run_segment(self, boundary: int, bar, writer) -> None:
+        """Collect (and learn) until ``env_steps >= boundary`` or a stop request, adding to :attr:`tally`."""
         if self.pool is not None:
             return self._run_segment_collectors(boundary, bar, writer)
-        cfg, c, agent, n = self.config, self.counters, self.agent, self.config.num_envs
+        cfg, c, agent, n, tally = self.config, self.counters, self.agent, self.config.num_envs, self.tally
         use_m, skills = uses_heuristics(cfg.algo), (cfg.skills if uses_skills(cfg.algo) else 0)
         obs, _ = self.envs.reset(seed=self._segment_seed())
         s, z = split_obs(obs, batched=True)
         skill = self.rng.integers(0, skills, size=n) if skills else np.zeros(n, np.int64)
         ep_return, ep_len = np.zeros(n), np.zeros(n, np.int64)
-        sums: dict[str, torch.Tensor] = {}
-        n_updates = steps = m_total = pending = 0
-        returns, successes = [], []
+        pending = 0
         last_check = time.perf_counter()
-        while c["env_steps"] < boundary:
+        while c["env_steps"] < boundary and not self.stop.requested:
             m = (self.rng.random(n) < cfg.epsilon).astype(np.int64) if use_m else np.zeros(n, np.int64)
             if c["env_steps"] < cfg.learning_starts:
                 action = self.rng.uniform(self.action_low, self.action_high, size=(n, self.action_low.size))
@@ -480,7 +560,7 @@ class Trainer:
             action = action.astype(np.float32)
             if cfg.overlap:
                 self.envs.step_async(action)
-                n_updates += self._updates(pending, sums)
+                self._updates(pending)
                 pending = 0
                 next_obs, reward, terminated, truncated, infos = self.envs.step_wait()
             else:
@@ -495,8 +575,7 @@ class Trainer:
             ep_len += 1
             for i in np.flatnonzero(done):
                 success = episode_success(infos.get("final_info", {}), i)
-                returns.append(float(ep_return[i]))
-                successes.append(success)
+                tally.add_episode(float(ep_return[i]), success)
                 self.recent.append((float(ep_return[i]), success))
                 c["episodes"] += 1
                 if writer is not None:
@@ -506,31 +585,28 @@ class Trainer:
                     skill[i] = self.rng.integers(0, skills)
             s, z = split_obs(next_obs, batched=True)
             c["env_steps"] += n
-            steps += n
-            m_total += int(m.sum())
+            tally.steps += n
+            tally.m_total += int(m.sum())
             if c["env_steps"] >= cfg.learning_starts:
                 self.owed_updates += cfg.utd * n
                 pending = int(self.owed_updates)
                 self.owed_updates -= pending
                 if not cfg.overlap:
-                    n_updates += self._updates(pending, sums)
+                    self._updates(pending)
                     pending = 0
             bar.update(n)
             last_check = self._heartbeat(bar, last_check)
-        n_updates += self._updates(pending, sums)  # overlap: the last step's updates (no step left to hide them)
-        return _segment_stats(sums, n_updates, steps, m_total, returns, successes)
+        self._updates(pending)  # overlap: the last step's updates (no step left to hide them)
 
-    def _run_segment_collectors(self, boundary: int, bar, writer) -> dict[str, Any]:
+    def _run_segment_collectors(self, boundary: int, bar, writer) -> None:
         """:meth:`_run_segment` with collector processes: round r's chunks are collected with the weights held
-        before the updates owed for round r − 1, which the learner does while the collectors step."""
-        cfg, c, pool = self.config, self.counters, self.pool
+        before the updates owed for round r − 1, which the learner does while the collectors step. A stop request
+        takes effect at the end of a round (the collectors finish the chunk they are collecting)."""
+        cfg, c, pool, tally = self.config, self.counters, self.pool, self.tally
         assert pool is not None
         w = pool.size
-        seeds = np.random.SeedSequence([cfg.seed, c["segment"], 1]).generate_state(w)
+        seeds = np.random.SeedSequence([*self._segment_seed_words(), 1]).generate_state(w)
         pool.reset([int(x) for x in seeds])
-        sums: dict[str, torch.Tensor] = {}
-        n_updates = steps = m_total = 0
-        returns, successes = [], []
         last_check = time.perf_counter()
 
         def request() -> int:
@@ -546,29 +622,27 @@ class Trainer:
             for chunk in chunks:
                 self.agent.update_obs_stats(chunk["s"], chunk["z"])
                 self.buffer.add(**{k: chunk[k] for k in FIELDS})
-                m_total += int(chunk["m"].sum())
+                tally.m_total += int(chunk["m"].sum())
                 for j, ep_return, success in chunk["episodes"]:
-                    returns.append(ep_return)
-                    successes.append(success)
+                    tally.add_episode(ep_return, success)
                     self.recent.append((ep_return, success))
                     c["episodes"] += 1
                     if writer is not None:
                         writer.add_scalar("charts/episodic_return", ep_return, before + w * (j + 1))
             c["env_steps"] += w * per
-            steps += w * per
+            tally.steps += w * per
             bar.update(w * per)
             # As in sequential collection: utd updates owed per env step counted from env_steps = learning_starts.
             self.owed_updates += cfg.utd * max(0, c["env_steps"] - max(before, cfg.learning_starts - 1))
             pending = int(self.owed_updates)
             self.owed_updates -= pending
-            done = c["env_steps"] >= boundary
+            done = c["env_steps"] >= boundary or self.stop.requested
             if not done:
                 per = request()  # the collectors step while the learner does this round's updates
-            n_updates += self._updates(pending, sums)
+            self._updates(pending)
             last_check = self._heartbeat(bar, last_check)
             if done:
                 break
-        return _segment_stats(sums, n_updates, steps, m_total, returns, successes)
 
     def _heartbeat(self, bar, last_check: float) -> float:
         """Every 2 s: stop on a non-finite loss and show the recent episodes on the progress bar."""
@@ -581,17 +655,15 @@ class Trainer:
             bar.set_postfix(ret=f"{np.mean(rets):.1f}", succ=f"{_nanmean(succ):.2f}", refresh=False)
         return now
 
-    def _updates(self, k: int, sums: dict[str, torch.Tensor]) -> int:
-        """``k`` gradient steps; their diagnostics are added into ``sums``. Returns ``k``."""
+    def _updates(self, k: int) -> None:
+        """``k`` gradient steps; their diagnostics are added into :attr:`tally`."""
         c, cfg = self.counters, self.config
         for _ in range(k):
             info = self.agent.update(self.buffer.sample(cfg.batch_size, self.device))
-            for key, value in info.items():
-                sums[key] = sums[key] + value if key in sums else value
+            self.tally.add_update(info)
             if self.on_update is not None:
                 self.on_update(c["updates"], info)
             c["updates"] += 1
-        return k
 
     def _record_first_episode(self) -> None:
         """Replay (and video) of the headline policy's first evaluation episode (same seed, so the same episode)."""
@@ -633,7 +705,7 @@ class Trainer:
                 f"non-finite loss by env step {c['env_steps']} (update {c['updates']}); training stopped; {where}"
             )
 
-    def _evaluate(self, seg: dict[str, Any], seg_wall: float) -> dict[str, float]:
+    def _evaluate(self, seg: SegmentTally, seg_wall: float) -> dict[str, float]:
         cfg, c = self.config, self.counters
         row: dict[str, float] = {
             "env_steps": c["env_steps"],
@@ -641,11 +713,11 @@ class Trainer:
             "updates": c["updates"],
             "wall_s": 0.0,
         }
-        row["env_steps_per_s"] = seg["steps"] / seg_wall if seg_wall > 0 else math.nan
-        row["updates_per_s"] = seg["updates"] / seg_wall if seg_wall > 0 else math.nan
-        row["train_return"] = float(np.mean(seg["returns"])) if seg["returns"] else math.nan
-        row["train_success"] = _nanmean(seg["successes"])
-        row["pi_z_fraction"] = seg["m_total"] / seg["steps"] if seg["steps"] else math.nan
+        row["env_steps_per_s"] = seg.steps / seg_wall if seg_wall > 0 else math.nan
+        row["updates_per_s"] = seg.updates / seg_wall if seg_wall > 0 else math.nan
+        row["train_return"] = float(np.mean(seg.returns)) if seg.returns else math.nan
+        row["train_success"] = _nanmean(seg.successes)
+        row["pi_z_fraction"] = seg.m_total / seg.steps if seg.steps else math.nan
         if cfg.eval_episodes > 0:
             if self.eval_env is None:
                 self.eval_env = make_env(cfg.env_id, cfg.effective_heuristics)
@@ -656,27 +728,11 @@ class Trainer:
             self._record_first_episode()
         w = self.agent.log_w.detach().exp().cpu().tolist()
         row["w_s"], row["w_z"] = w[0], (w[1] if len(w) > 1 else math.nan)
+        means = seg.means()
         for key in self.agent.info_keys():
             if key not in ("w_s", "w_z"):
-                row[key] = seg["means"].get(key, math.nan)
+                row[key] = means.get(key, math.nan)
         return row
-
-
-def _segment_stats(sums, n_updates, steps, m_total, returns, successes) -> dict[str, Any]:
-    """A segment's statistics: the mean of each update diagnostic (one host sync), step and episode tallies."""
-    means = {}
-    if sums:
-        keys = list(sums)
-        values = (torch.stack([sums[k].float() for k in keys]) / n_updates).cpu().tolist()
-        means = dict(zip(keys, values, strict=True))
-    return {
-        "means": means,
-        "steps": steps,
-        "updates": n_updates,
-        "m_total": m_total,
-        "returns": returns,
-        "successes": successes,
-    }
 
 
 def _record_path(folder: Path, env_steps: int, suffix: str, keep: int) -> Path:

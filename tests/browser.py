@@ -8,6 +8,9 @@ import signal
 import subprocess
 from pathlib import Path
 
+REQUIRE_BROWSER_ENV = "EBEAC_REQUIRE_BROWSER"
+"""Set to 1 (``.ci/run`` does) and a missing chromium fails the browser checks instead of skipping them."""
+
 
 def chromium() -> str | None:
     for name in ("chromium", "chromium-browser", "google-chrome"):
@@ -18,7 +21,8 @@ def chromium() -> str | None:
 
 
 def screenshot(html: Path, out: Path, budget_ms: int = 8000, timeout_s: float = 90.0) -> Path:
-    """Screenshot ``html`` (800x600) into ``out``.
+    """Screenshot ``html`` (800x600) into ``out``; without chromium the calling test is skipped with a one-line
+    reason saying how to install it (failed instead when ``EBEAC_REQUIRE_BROWSER=1``).
 
     Every host name resolves to "not found" at once (``--host-resolver-rules``): Chromium's virtual time
     stands still while a fetch is pending, so one hanging DNS lookup (a CDN link inside a page) would
@@ -27,7 +31,12 @@ def screenshot(html: Path, out: Path, budget_ms: int = 8000, timeout_s: float = 
     """
     exe = chromium()
     if exe is None:
-        raise FileNotFoundError("chromium not found: apt-get install chromium")
+        import pytest
+
+        message = "chromium not found: install it with `apt-get install chromium` to run the browser checks"
+        if os.environ.get(REQUIRE_BROWSER_ENV, "") not in ("", "0"):
+            pytest.fail(f"{message} ({REQUIRE_BROWSER_ENV} is set: the browser checks are required)")
+        pytest.skip(message)
     cmd = [
         exe,
         "--headless",

@@ -70,14 +70,17 @@ def test_a_kill_between_the_two_checkpoint_files_loses_nothing(whole, tmp_path, 
     uninterrupted one, agent.pt included; a resume with nothing left to do rewrites a stale agent.pt."""
     save, calls = runio.save_checkpoint, []
 
+    class Killed(BaseException):
+        """Stands in for kill -9: nothing after it runs (not KeyboardInterrupt, which ebeac-train handles)."""
+
     def killed_at_180(path, payload):
         calls.append((path.name, payload["meta"]["env_steps"]))
         if calls[-1] == ("state.pt", 180):
-            raise KeyboardInterrupt("killed")
+            raise Killed("killed")
         save(path, payload)
 
     monkeypatch.setattr(runio, "save_checkpoint", killed_at_180)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(Killed):
         _train(tmp_path, "part", "--total-steps", "240")
     assert calls[-2:] == [("agent.pt", 180), ("state.pt", 180)]
     monkeypatch.setattr(runio, "save_checkpoint", save)

@@ -15,6 +15,7 @@ from ebeac.agent import Agent
 from ebeac.buffer import Batch
 from ebeac.config import TrainConfig
 from ebeac.networks import Actor, TwinQ, polyak_update, squashed_gaussian_log_prob
+from tests.hardware import bf16_matmul_hardware, cpu_name
 
 
 def _torch_squashed(mean, std, low, high):
@@ -254,8 +255,17 @@ def test_medium_matmul_precision_stays_near_the_recording():
     finally:
         torch.set_float32_matmul_precision(previous)
     assert max(worst.values()) < 0.1, sorted(worst.items(), key=lambda kv: -kv[1])[:3]
-    if torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported():
+    if bf16_matmul_hardware():
         assert max(worst.values()) > 1e-4, "matmul_precision=medium had no effect"
+    else:  # no bfloat16 hardware: medium is plain float32, bit for bit
+        for algo in ("ebeac",):
+            torch.set_float32_matmul_precision("medium")
+            try:
+                medium = loss_regression.run_updates(algo, 5, torch.float32)
+            finally:
+                torch.set_float32_matmul_precision(previous)
+            highest = loss_regression.run_updates(algo, 5, torch.float32)
+            assert medium == highest, f"medium changed {algo}'s updates on {cpu_name()}, which has no bf16 hardware"
 
 
 def test_stacked_members_equal_the_one_network_modules():

@@ -75,3 +75,44 @@ def test_a_closed_recording_env_survives_garbage_collection_on_another_thread():
     )
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0 and "survived" in done.stdout, done.stderr[-2000:]
+
+
+def _listening_addresses(port: int) -> list[str]:
+    """Local addresses (hex, as in /proc/net/tcp{,6}) of the sockets listening on ``port``."""
+    found = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        with open(table) as f:
+            for line in f.read().splitlines()[1:]:
+                local, state = line.split()[1], line.split()[3]
+                address, hex_port = local.rsplit(":", 1)
+                if state == "0A" and int(hex_port, 16) == port:  # 0A: LISTEN
+                    found.append(address)
+    return found
+
+
+def test_meshcat_says_listening_once_and_listens_on_loopback_only(tmp_path, caplog, monkeypatch):
+    """A training run records a replay at every evaluation, a sweep worker makes a recording env per trial: the
+    "Meshcat listening" line comes once per process (later ones at DEBUG), and no Meshcat is reachable from
+    another machine."""
+    import logging
+
+    from drake_env import base
+    from ebeac.envs import make_env
+    from ebeac.recording import record_episode
+
+    monkeypatch.setattr(base, "_meshcat_announced", False)  # as in a fresh process
+    caplog.set_level(logging.INFO, logger="drake")
+    envs = [make_env("drake_env/Reach-v0", "", record=True) for _ in range(2)]
+    try:
+        for k, env in enumerate(envs):
+            for evaluation in range(2):
+                record_episode(env, lambda o: np.zeros(4, np.float32), 0, None, tmp_path / f"{k}-{evaluation}.html")
+            url = env.unwrapped.scene.meshcat.web_url()
+            addresses = _listening_addresses(int(url.rsplit(":", 1)[1]))
+            assert addresses and set(addresses) <= {"0100007F", "00000000000000000000000001000000"}, (url, addresses)
+    finally:
+        for env in envs:
+            env.close()
+    said = [r for r in caplog.records if r.name == "drake" and "Meshcat listening" in r.getMessage()]
+    assert len(said) == 1 and said[0].levelno == logging.INFO, [r.getMessage() for r in said]
+    assert len(list(tmp_path.glob("*.html"))) == 4

@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 import pytest
+import torch
 
 from ebeac.report import episodes_to_reach, plot_main, report_main
 from ebeac.stats import iqm
@@ -65,13 +66,25 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
         else:
             pytest.fail("the first sweep run never got one trial finished and one part-way")
         os.kill(proc.pid, signal.SIGTERM)  # as a scheduler or `kill` would; handled like Ctrl-C
-        proc.wait(timeout=120)
+        code = proc.wait(timeout=180)
     finally:
         try:
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
+    log = (tmp_path / "first.log").read_text()
+    assert code == 143, log[-2000:]
+    assert "Traceback" not in log and "run the same command again to resume" in log, log[-2000:]
     first = _statuses(sweep_dir)
+    # The trial that was training wrote a checkpoint at the step it stopped at, and said so.
+    stopped = {
+        n: json.loads((sweep_dir / n / "trial.json").read_text()) for n, s in first.items() if s == "interrupted"
+    }  # noqa: E501
+    assert stopped, first
+    for name, record in stopped.items():
+        state = torch.load(sweep_dir / name / "checkpoints" / "state.pt", weights_only=False)
+        assert state["meta"]["env_steps"] == record["env_steps"] > 0, (name, record)
+        assert f"trial {name} interrupted at env_steps={record['env_steps']}" in log
     finished_first = {n for n, s in first.items() if s == "finished"}
     assert 1 <= len(finished_first) < 4, first
     mtimes = {n: (sweep_dir / n / "trial.json").stat().st_mtime_ns for n in finished_first}
@@ -100,8 +113,21 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
         assert (report / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (report / png).stat().st_size > 10_000
 
 
-def test_a_failing_trial_is_reported_and_the_others_go_on(tmp_path, capsys):
-    # EBE-AC needs Drake observations for its heuristics: on Pendulum it fails at start, SAC does not.
+def test_an_env_the_algorithm_cannot_use_stops_the_sweep_before_it_starts(tmp_path, capsys):
+    # EBE-AC needs Drake observations for its heuristics: on Pendulum the sweep refuses at once, in one line.
+    sweep_dir = tmp_path / "sweep"
+    assert sweep_main(_args(sweep_dir, env="Pendulum-v1", seeds="0", cpus="1")) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "ebeac needs heuristic features z, and Pendulum-v1 has no heuristic layout" in err[0]
+    assert not sweep_dir.exists()
+
+
+def test_a_failing_trial_is_reported_and_the_others_go_on(tmp_path, capsys, monkeypatch):
+    # With the driver's check of env/algorithm pairs skipped, EBE-AC on Pendulum fails at its start in its Ray
+    # worker (the trainer checks again); SAC does not.
+    from ebeac import sweep
+
+    monkeypatch.setattr(sweep, "check_env_pair", lambda *args: None)
     sweep_dir = tmp_path / "sweep"
     rc = sweep_main(_args(sweep_dir, env="Pendulum-v1", seeds="0", cpus="1"))
     out = capsys.readouterr().out
@@ -110,7 +136,7 @@ def test_a_failing_trial_is_reported_and_the_others_go_on(tmp_path, capsys):
     assert st["sac-s0"] == "finished" and st["ebeac-eps0.1-distance+alignment+grasp-s0"] == "failed"
     assert "1 failed: ebeac-eps0.1-distance+alignment+grasp-s0" in out
     error = json.loads((sweep_dir / "ebeac-eps0.1-distance+alignment+grasp-s0" / "trial.json").read_text())["error"]
-    assert "HeuristicObservation" in error
+    assert "no heuristic layout" in error
 
 
 def test_a_failed_trial_with_a_checkpoint_goes_on_from_it_exactly(tmp_path, monkeypatch):

@@ -104,6 +104,23 @@ def test_preset_smoke_and_epsilon_default(fake_heuristics, tmp_path, monkeypatch
     assert cfg.epsilon == 0.2 and cfg.env_id == "ebeac_test/Count-v0"
 
 
+def test_help_is_plain_text_and_lists_every_preset(capsys, monkeypatch):
+    from ebeac.config import PRESETS
+
+    monkeypatch.setitem(PRESETS, "demo", {"hidden": 8, "device": "cpu"})  # the help follows the dict
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["--help"])
+    assert exit_info.value.code == 0
+    out = capsys.readouterr().out
+    assert "``" not in out and ":class:" not in out and ":meth:" not in out and ":attr:" not in out
+    assert "Learner: sac | ebeac" in " ".join(out.split())
+    squeezed = "".join(out.split())  # argparse wraps lines (also at hyphens)
+    for name, values in PRESETS.items():
+        assert f"{name}:" in squeezed, name
+        for key, value in values.items():
+            assert f"{key}={value}" in squeezed, (name, key)
+
+
 def _error_line(capsys) -> str:
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err

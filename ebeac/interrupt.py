@@ -1,0 +1,76 @@
+"""Ctrl-C and SIGTERM as a request to stop at the next step, with a checkpoint there.
+
+:class:`StopRequest` turns SIGINT and SIGTERM into a flag that the training loop polls after every env step (after
+every round with collector processes); the loop then writes a checkpoint at that step and raises
+:class:`Interrupted`, which the command lines turn into one line and exit status 128 + signal (130 for SIGINT, 143
+for SIGTERM). A second signal before the checkpoint is written stops at once (``KeyboardInterrupt``): every file is
+written atomically, so that loses the work since the last checkpoint, never a file.
+
+Worker processes (collectors, vector-env workers) ignore both signals (:func:`ignore_stop_signals`): a Ctrl-C in a
+terminal reaches the whole process group, and the trainer, not its workers, decides when to stop; they exit when
+the trainer closes their pipes.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+from pathlib import Path
+from types import FrameType
+
+log = logging.getLogger(__name__)
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class Interrupted(Exception):
+    """Training stopped on a signal after writing a checkpoint at ``env_steps``."""
+
+    def __init__(self, signum: int, env_steps: int, run_dir: Path | str) -> None:
+        self.signum, self.env_steps, self.run_dir = int(signum), int(env_steps), Path(run_dir)
+        super().__init__(f"interrupted at env_steps={self.env_steps}; resume with: ebeac-train --resume {self.run_dir}")
+
+    @property
+    def exit_status(self) -> int:
+        """128 + the signal number, as a shell reports a process killed by it (130 SIGINT, 143 SIGTERM)."""
+        return 128 + self.signum
+
+
+class StopRequest:
+    """A context manager: inside it, SIGINT/SIGTERM set :attr:`signum` instead of stopping the process.
+
+    Only the main thread can install signal handlers; elsewhere (a trainer in a thread) it installs nothing and
+    :attr:`signum` stays None. The previous handlers come back on exit. A signal that arrives while a stop is already
+    requested raises ``KeyboardInterrupt`` at once.
+    """
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._previous: dict[int, object] = {}
+
+    @property
+    def requested(self) -> bool:
+        return self.signum is not None
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        if self.signum is not None:
+            raise KeyboardInterrupt(f"signal {signum} again: stopping without a checkpoint at this step")
+        self.signum = signum
+        log.warning("%s: stopping after this step, with a checkpoint (again to stop at once)", signal.strsignal(signum))
+
+    def __enter__(self) -> StopRequest:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = {sig: signal.signal(sig, self._handle) for sig in STOP_SIGNALS}
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)  # type: ignore[arg-type]
+        self._previous = {}
+
+
+def ignore_stop_signals() -> None:
+    """In a worker process: ignore SIGINT and SIGTERM (its parent stops it by closing its pipe)."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)

@@ -1,0 +1,166 @@
+"""Ctrl-C and SIGTERM during training: a checkpoint at the step it stopped at, one line, 130/143, and a resume that
+goes on from that step (ebeac.interrupt).
+
+What a resume after an interrupt reproduces: everything up to the interrupted step N (buffer, counters, metrics rows,
+the update-to-data accounting). What differs from an uninterrupted run: the episode in progress at N is cut there
+(its last transition stored as a truncation, as at a segment boundary), and the envs start new episodes at N.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from ebeac.interrupt import Interrupted
+from ebeac.train import Trainer
+
+MODES = {"sequential": {}, "overlap": {"overlap": True}, "collectors": {"collectors": 1, "collect_chunk": 10}}
+
+
+def _signal_at_update(k: int, signum: int = signal.SIGINT, times: int = 1):
+    def hook(index, info):
+        if index == k:
+            for _ in range(times):
+                os.kill(os.getpid(), signum)
+
+    return hook
+
+
+def _state(run_dir) -> dict:
+    return torch.load(Path(run_dir) / "checkpoints" / "state.pt", weights_only=False)
+
+
+def _buffer_rows(state: dict, n: int) -> dict[str, np.ndarray]:
+    """The first ``n`` replay rows of a checkpoint, per field (m, s, z, a, r, next_s, ...)."""
+    rows = {k: v.numpy()[:n] for k, v in state["buffer"]["rows"].items()}
+    assert len(rows) >= 8 and all(len(v) == n for v in rows.values()), {k: len(v) for k, v in rows.items()}
+    return rows
+
+
+@pytest.mark.parametrize("mode", sorted(MODES))
+def test_a_signal_mid_segment_checkpoints_that_step_and_the_resume_goes_on_from_it(fake_heuristics, tiny, mode):
+    """SIGINT during segment 2 (steps 100–200): the checkpoint is at that step N (not at the last evaluation), the
+    resumed run ends at total_steps with one metrics row per evaluation, its rows before N and its first N replay
+    rows are the uninterrupted run's, and so is the number of gradient steps; the episode running at N was cut."""
+    options = dict(algo="ebeac", total_steps=300, **MODES[mode])
+    whole = tiny(**options)
+    Trainer(whole).train()
+    ref = _state(whole.run_dir)
+
+    cfg = tiny(**options)
+    k = 90  # updates start at learning_starts = 50, one per env step
+    with pytest.raises(Interrupted) as caught:
+        Trainer(cfg, on_update=_signal_at_update(k)).train()
+    stop = caught.value
+    n = stop.env_steps
+    assert stop.exit_status == 130 and stop.run_dir == Path(cfg.run_dir)
+    assert str(stop) == f"interrupted at env_steps={n}; resume with: ebeac-train --resume {cfg.run_dir}"
+    if mode == "collectors":  # a stop takes effect at the end of a round of 10-step chunks
+        assert 140 <= n <= 160 and n % 10 == 0, n
+    else:  # update k follows the step that brought env_steps to 50 + k (overlap: runs while the next one steps)
+        assert n == 50 + k + (mode == "overlap"), n
+    state = _state(cfg.run_dir)
+    assert state["meta"]["env_steps"] == n == state["trainer"]["counters"]["env_steps"]
+    assert [int(float(r["env_steps"])) for r in state["trainer"]["metrics"]] == [100]
+    tally = state["trainer"]["segment_tally"]
+    assert tally["steps"] == n - 100 and tally["updates"] > 0
+    cut = _buffer_rows(state, n)
+    for key, rows in _buffer_rows(ref, n).items():  # the first n transitions are the uninterrupted run's
+        np.testing.assert_array_equal(cut[key], rows, err_msg=key)
+
+    row = Trainer.resume(cfg.run_dir).train()
+    assert row["env_steps"] == 300
+    with open(Path(cfg.run_dir) / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    with open(Path(whole.run_dir) / "metrics.csv") as f:
+        ref_rows = list(csv.DictReader(f))
+    assert [int(float(r["env_steps"])) for r in rows] == [100, 200, 300]
+    skip = {"wall_s", "env_steps_per_s", "updates_per_s"}
+    assert {k: v for k, v in rows[0].items() if k not in skip} == {
+        k: v for k, v in ref_rows[0].items() if k not in skip
+    }
+    assert [r["updates"] for r in rows] == [r["updates"] for r in ref_rows]  # UTD accounting carried over exactly
+    final = _state(cfg.run_dir)
+    assert final["trainer"]["segment_tally"] is None
+    # The episode in progress at n was cut: the resumed run's step n begins a new episode (CountEnv's t = 0), reset
+    # with a seed of its own, so from there on the transitions are not the uninterrupted run's.
+    s, ref_s = final["buffer"]["rows"]["s"].numpy(), ref["buffer"]["rows"]["s"].numpy()
+    assert s[n, 0] == 0.0 and not np.array_equal(s[n], ref_s[n]), (s[n - 1 : n + 1], ref_s[n - 1 : n + 1])
+
+
+def test_a_signal_during_an_evaluation_stops_at_its_checkpoint(fake_heuristics, tiny, monkeypatch):
+    import ebeac.train as train_module
+
+    original = train_module.evaluate_policy
+
+    def evaluate_and_signal(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(train_module, "evaluate_policy", evaluate_and_signal)
+    cfg = tiny(algo="sac")
+    with pytest.raises(Interrupted) as caught:
+        Trainer(cfg).train()
+    assert caught.value.env_steps == 100 and caught.value.exit_status == 143
+    assert _state(cfg.run_dir)["trainer"]["segment_tally"] is None
+    monkeypatch.setattr(train_module, "evaluate_policy", original)
+    assert Trainer.resume(cfg.run_dir).train()["env_steps"] == 200
+
+
+def test_a_second_signal_stops_at_once_and_the_last_checkpoint_stays(fake_heuristics, tiny):
+    cfg = tiny(algo="sac")
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        Trainer(cfg, on_update=_signal_at_update(80, times=2)).train()  # update 80: env step 131, segment 2
+    state = _state(cfg.run_dir)
+    assert state["meta"]["env_steps"] == 100  # the evaluation's checkpoint, untouched
+    assert signal.getsignal(signal.SIGINT) is before  # the trainer's handler is gone
+    assert Trainer.resume(cfg.run_dir).train()["env_steps"] == 200
+
+
+def _cli(run_dir, *extra):
+    args = ["--algo", "sac", "--env", "Pendulum-v1", "--total-steps", "1200", "--eval-every", "600"]
+    args += ["--learning-starts", "100", "--hidden", "16", "--batch-size", "16", "--eval-episodes", "1"]
+    args += ["--no-progress", "--no-tensorboard", "--run-dir", str(run_dir), *extra]
+    return [sys.executable, "-c", "import sys; from ebeac.cli import main; sys.exit(main())", *args]
+
+
+@pytest.mark.parametrize("signum,seed", [(signal.SIGINT, 0), (signal.SIGTERM, 1)])
+def test_ebeac_train_interrupted_at_a_random_moment_says_how_to_resume(tmp_path, signum, seed):
+    """The command line, stopped by a signal at a random moment of its first segment: no traceback, one line with
+    the step and the resume command, exit status 128 + signal, a checkpoint at that step; the resume command given
+    finishes the run with one metrics row per evaluation."""
+    run_dir = tmp_path / "run"
+    proc = subprocess.Popen(_cli(run_dir), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    assert proc.stdout.readline().startswith("run dir:")  # training starts right after this line
+    time.sleep(random.Random(seed).uniform(0.5, 2.5))
+    proc.send_signal(signum)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signum, err
+    assert "Traceback" not in err, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("interrupted at env_steps=") and last.endswith(
+        f"; resume with: ebeac-train --resume {run_dir}"
+    )
+    n = int(last.split("env_steps=")[1].split(";")[0])
+    assert 0 < n <= 1200 and _state(run_dir)["meta"]["env_steps"] == n
+    done = subprocess.run(
+        [sys.executable, "-c", "import sys; from ebeac.cli import main; sys.exit(main())", "--resume", str(run_dir)],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert done.returncode == 0, done.stderr
+    with open(run_dir / "metrics.csv") as f:
+        assert [int(float(r["env_steps"])) for r in csv.DictReader(f)] == [600, 1200]

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,6 +30,16 @@ Choice: fixed before any run. For EBE-AC it is π_s, the policy that collects 1 
 all skills of that policy (no post-hoc choice of the best skill).
 """
 
+
+def _spare_cores() -> int:
+    """The cores this process may use, less one for the collector process (at least 1, at most 8)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        cores = os.cpu_count() or 2
+    return max(1, min(8, cores - 1))
+
+
 PRESETS: dict[str, dict[str, Any]] = {
     "smoke": dict(
         total_steps=600,
@@ -39,11 +50,21 @@ PRESETS: dict[str, dict[str, Any]] = {
         hidden=64,
         skills=2,
     ),
-    "fast": dict(utd=0.5, matmul_precision="medium"),
+    "fast": dict(utd=0.5, matmul_precision="medium", collectors=1, torch_threads=_spare_cores()),
+    "fast-shared": dict(utd=0.5, matmul_precision="medium"),
 }
-"""Named overrides of the defaults; ``smoke`` finishes in under a minute on PickAndLift; ``fast`` is the setting
-that reached 80% Pick-and-Lift success within 30 minutes here (half an update per env step, bfloat16 matmul inputs;
-RESULTS.md)."""
+"""Named overrides of the defaults.
+
+``smoke`` finishes in under a minute on Pick-and-Lift. ``fast`` is one run using the whole 2-core machine: half an
+update per env step, bfloat16 matmul inputs where the CPU has bf16 hardware (a no-op elsewhere), and one collector
+process stepping the env on one core while the learner updates on the others (``torch_threads`` = the cores this
+process may use, less one: 1 on a 2-core machine). Measured on the AMD EPYC (no bf16),
+EBE-AC on Pick-and-Lift, env steps/s (``benchmarks/train_throughput.py --utd 0.5 --precision highest --modes
+sequential,overlap,collectors1 --threads 1,2``, ``results/amd/train_throughput_modes.txt``): in process with 1
+learner thread 44, with 2 threads 67, overlap 39 / 57, one collector 69 with 1 learner thread (1.56x) and 64 with
+2 (threads and the collector then share the cores). ``fast-shared`` is the same without the collector, for two runs
+side by side (one core each; what sweeps do): the setting that reached 80% success within 18–26 minutes on the
+Xeon with two runs sharing the machine (RESULTS.md)."""
 
 
 def uses_heuristics(algo: str) -> bool:

@@ -81,7 +81,13 @@ def _base_type(hint: Any) -> Any:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ebeac-train", description="Train SAC, EBE-AC, DIAYN or EBE-AC + DIAYN.")
-    parser.add_argument("--resume", metavar="RUN_DIR", default=argparse.SUPPRESS, help="continue a run exactly")
+    parser.add_argument(
+        "--resume",
+        metavar="RUN_DIR",
+        default=argparse.SUPPRESS,
+        help="continue a run from its last checkpoint (exactly, unless that checkpoint was written on Ctrl-C/SIGTERM "
+        "mid-segment: then the episode running at that step was cut)",
+    )
     parser.add_argument(
         "--preset",
         choices=sorted(PRESETS),

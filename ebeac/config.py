@@ -60,7 +60,8 @@ update per env step, bfloat16 matmul inputs where the CPU has bf16 hardware (a n
 process stepping the env on one core while the learner updates on the others (``torch_threads`` = the cores this
 process may use, less one: 1 on a 2-core machine). Measured on the AMD EPYC (no bf16),
 EBE-AC on Pick-and-Lift, env steps/s (``benchmarks/train_throughput.py --utd 0.5 --precision highest --modes
-sequential,overlap,collectors1 --threads 1,2``, ``results/amd/train_throughput_modes.txt``): in process with 1
+sequential,overlap,collectors1 --threads 1,2``, ``results/amd/train_throughput_modes.txt``, medians of two rounds on
+a shared machine): in process with 1
 learner thread 44, with 2 threads 67, overlap 39 / 57, one collector 69 with 1 learner thread (1.56x) and 64 with
 2 (threads and the collector then share the cores). ``fast-shared`` is the same without the collector, for two runs
 side by side (one core each; what sweeps do): the setting that reached 80% success within 18–26 minutes on the
@@ -123,9 +124,11 @@ class TrainConfig:
 
     matmul_precision: str = "highest"
     """``torch.set_float32_matmul_precision`` for training: ``highest`` (float32 maths, the reference) | ``high`` |
-    ``medium`` (on CPUs with AMX, oneDNN multiplies float32 matrices with bfloat16 inputs and float32 accumulation,
-    like TF32 on GPUs: 1.2–1.4x faster updates here, ``benchmarks/learner_throughput.py --precision
-    highest,medium``; rounding of ~3 significant digits in each matmul, see ``tests/test_learner_maths.py``)."""
+    ``medium`` (on CPUs with bf16 hardware, AVX512-BF16 or AMX, oneDNN multiplies float32 matrices with bfloat16
+    inputs and float32 accumulation, like TF32 on GPUs: 1.2–1.4x faster updates on the Intel Xeon here,
+    ``benchmarks/learner_throughput.py --precision highest,medium``; rounding of ~3 significant digits in each
+    matmul, see ``tests/test_learner_maths.py``). On a CPU without bf16 hardware (the AMD EPYC here) ``medium``
+    computes exactly what ``highest`` does: no faster, bit for bit the same."""
 
     buffer_size: int = 1_000_000
     """Replay capacity in transitions (numpy arrays; pages are only committed as they fill)."""

@@ -1,7 +1,11 @@
 """Gymnasium environments simulated by a Drake MultibodyPlant.
 
-``import drake_env`` registers ``drake_env/PickAndLift-v0`` (100 steps) and ``drake_env/Reach-v0`` (50 steps).
+``import drake_env`` registers every id in :data:`TASKS`: v0 (``PickAndLift-v0``, ``Reach-v0``: kept as committed,
+so ``results/`` stays reproducible) and the v1 tasks built on :mod:`drake_env.task_env` (one file each, under
+``drake_env/tasks_v1/``).
 """
+
+import warnings
 
 from gymnasium.envs.registration import register, registry
 
@@ -9,10 +13,18 @@ from .base import ArmCubeEnv
 from .scene import PhysicsConfig
 from .tasks import PickAndLiftEnv, ReachEnv
 
-for _id, _entry, _steps in (
+TASKS = (
     ("drake_env/PickAndLift-v0", "drake_env.tasks:PickAndLiftEnv", 100),
     ("drake_env/Reach-v0", "drake_env.tasks:ReachEnv", 50),
-):
+    ("drake_env/PickAndLift-v1", "drake_env.tasks_v1.pick_and_lift:PickAndLiftV1", 100),
+)
+"""(id, entry point, step limit) of every registered env: a new task is its file plus one line here."""
+
+# Gymnasium warns on every gym.make of an id with a newer version. v0 stays the default of ebeac-train and the id of
+# every committed result, on purpose (results name the id they ran on), so that warning would only be noise here.
+warnings.filterwarnings("ignore", message=r".*drake_env/(PickAndLift|Reach)-v0 is out of date")
+
+for _id, _entry, _steps in TASKS:
     if _id not in registry:
         register(id=_id, entry_point=_entry, max_episode_steps=_steps)
 

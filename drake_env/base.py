@@ -95,7 +95,7 @@ class ArmCubeEnv(gym.Env):
         self.render_mode = render_mode
         self.physics = physics or PhysicsConfig()
         meshcat = _start_meshcat(announce=render_mode == "human") if render_mode == "human" or record else None
-        self.scene = Scene(self.physics, rgb=render_mode == "rgb_array", meshcat=meshcat)
+        self.scene = self._make_scene(meshcat)
         self.observation_layout = dict(OBSERVATION_LAYOUT)
         self.observation_space = gym.spaces.Box(_OBS_LOW, _OBS_HIGH, dtype=np.float32)
         n = 4 if action_mode == "ee_delta" else 7
@@ -108,6 +108,10 @@ class ArmCubeEnv(gym.Env):
         self._home_q = self._solve_home()
         self._recording = False
         self._stepped = False
+
+    def _make_scene(self, meshcat) -> Scene:
+        """The Drake scene (v0: the robot, table, cube and target; a v1 task builds its own from its objects)."""
+        return Scene(self.physics, rgb=self.render_mode == "rgb_array", meshcat=meshcat)
 
     # ----------------------------------------------------------------- kinematics helpers
     def _solve_home(self) -> np.ndarray:
@@ -140,7 +144,9 @@ class ArmCubeEnv(gym.Env):
         self._x_robot_q = slice(int(iq[0]), int(iq[0]) + 8)
         self._x_robot_v = slice(nq + int(iv[0]), nq + int(iv[0]) + 8)
         self._contact_port = plant.get_contact_results_output_port()
-        self._cube_index = s.cube_body.index()
+        self._cube_index = s.cube_body.index() if s.cube_body is not None else None
+        self._watched_bodies = [s.cube_body] if s.cube_body is not None else []
+        """Bodies whose leaving :data:`CUBE_REGION` is a simulation failure."""
         self._finger_indices = [b.index() for b in s.finger_bodies]
 
     def _ik_step(self, q: np.ndarray, p_des: np.ndarray, max_step: float = 0.25) -> np.ndarray:
@@ -285,9 +291,10 @@ class ArmCubeEnv(gym.Env):
             return f"solver: {exc}"
         if not np.isfinite(s.plant.GetPositionsAndVelocities(s.plant_context)).all():
             return "non-finite state"
-        p = s.plant.EvalBodyPoseInWorld(s.plant_context, s.cube_body).translation()
-        if (p < CUBE_REGION[0]).any() or (p > CUBE_REGION[1]).any():
-            return "cube left the workspace"
+        for body in self._watched_bodies:
+            p = s.plant.EvalBodyPoseInWorld(s.plant_context, body).translation()
+            if (p < CUBE_REGION[0]).any() or (p > CUBE_REGION[1]).any():
+                return f"{body.name()} left the workspace"
         return None
 
     # ----------------------------------------------------------------- replays

@@ -101,7 +101,9 @@ CAMERA_TARGET = (0.24, 0.1, 0.06)
 class Scene:
     """The diagram, plant, simulator and the handles the env needs."""
 
-    def __init__(self, physics: PhysicsConfig, rgb: bool = False, meshcat=None, image_size=(640, 480)):
+    def __init__(self, physics: PhysicsConfig, rgb: bool = False, meshcat=None, image_size=(640, 480), models=None):
+        """``models``: ``[(name, sdf, gravity), ...]`` added after the robot and the table, each one model with one
+        link named ``name`` (:attr:`bodies`); ``None`` is v0's scene: the cube, then the target marker."""
         builder = DiagramBuilder()
         config = MultibodyPlantConfig(
             time_step=physics.time_step,
@@ -118,10 +120,15 @@ class Scene:
         parser = Parser(plant)
         self.robot = parser.AddModels(str(robot_model.robot_urdf_path()))[0]
         self.table = parser.AddModelsFromString(scene_model.table_sdf(), "sdf")[0]
-        self.cube_instance = parser.AddModelsFromString(scene_model.cube_sdf(), "sdf")[0]
-        self.target_instance = parser.AddModelsFromString(scene_model.target_sdf(), "sdf")[0]
+        if models is None:
+            models = [("cube", scene_model.cube_sdf(), True), ("target", scene_model.target_sdf(), False)]
+        instances = {}
+        for name, sdf, _ in models:
+            instances[name] = parser.AddModelsFromString(sdf, "sdf")[0]
         plant.set_gravity_enabled(self.robot, False)
-        plant.set_gravity_enabled(self.target_instance, False)
+        for name, _, gravity in models:
+            if not gravity:
+                plant.set_gravity_enabled(instances[name], False)
         for i, name in enumerate(robot_model.ARM_JOINTS + robot_model.FINGER_JOINTS):
             actuator = plant.GetJointActuatorByName(f"{name}_motor", self.robot)
             if i < 6:
@@ -137,12 +144,16 @@ class Scene:
         )
         plant.Finalize()
         self.plant, self.scene_graph = plant, scene_graph
-        self.cube_body = plant.GetBodyByName("cube", self.cube_instance)
-        self.target_body = plant.GetBodyByName("target", self.target_instance)
+        self.bodies = {name: plant.GetBodyByName(name, instance) for name, instance in instances.items()}
+        """Name -> the Drake body of each model in ``models``."""
+        self.instances = instances
+        self.cube_body = self.bodies.get("cube")
+        self.cube_instance = instances.get("cube")
+        self.target_body = self.bodies.get("target")
         self.tcp_frame = plant.GetFrameByName(robot_model.TCP_FRAME, self.robot)
         self.finger_bodies = [plant.GetBodyByName(n, self.robot) for n in robot_model.FINGER_LINKS]
         self.finger_geometries = [set(plant.GetCollisionGeometriesForBody(b)) for b in self.finger_bodies]
-        self.cube_geometries = set(plant.GetCollisionGeometriesForBody(self.cube_body))
+        self.cube_geometries = set(plant.GetCollisionGeometriesForBody(self.cube_body)) if self.cube_body else set()
         gripper_bodies = [plant.GetBodyByName(n, self.robot) for n in (robot_model.GRIPPER_FRAME,)]
         gripper_set = GeometrySet(
             [g for b in gripper_bodies + self.finger_bodies for g in plant.GetCollisionGeometriesForBody(b)]

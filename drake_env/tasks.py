@@ -50,6 +50,10 @@ class PickAndLiftEnv(ArmCubeEnv):
 
     ## Episode End
     Success terminates; the time limit (100 steps = 5 s, set at registration) truncates.
+
+    ## Version History
+    * v1 (:class:`drake_env.tasks_v1.pick_and_lift.PickAndLiftV1`): "grasped" means holding; ``cube_com`` observed.
+    * v0: initial release; kept bit for bit (``tests/test_versions.py``) because ``results/`` ran on it.
     """
 
     success_m = 0.05
@@ -120,6 +124,10 @@ class ReachEnv(ArmCubeEnv):
 
     ## Episode End
     Success terminates; the time limit (50 steps, set at registration) truncates.
+
+    ## Version History
+    * v0: initial release; kept bit for bit (``tests/test_versions.py``). No v1: Reach has no grasp, and its
+      dynamics, reward and observation did not change.
     """
 
     success_m = 0.04

@@ -1,0 +1,95 @@
+"""The v1 task layer: every v1 task passes Gymnasium's checker, is deterministic, documents itself, and refuses bad
+options and bad objects in one line."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import drake_env
+from drake_env.objects import GoalSpec, ObjectSpec
+from models.observation import OBSERVATION_LAYOUT
+
+V1 = [task_id for task_id, _, _ in drake_env.TASKS if task_id.endswith("-v1")]
+
+
+@pytest.fixture(scope="module", params=V1)
+def env(request):
+    env = gym.make(request.param)
+    yield env
+    env.close()
+
+
+def test_check_env_passes_without_warnings(env):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, skip_render_check=True)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_seeded_rollouts_are_deterministic(env):
+    def rollout(seed):
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        out = [obs]
+        for _ in range(10):
+            obs, *_ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+            out.append(obs)
+        return np.stack(out)
+
+    np.testing.assert_array_equal(rollout(4), rollout(4))
+
+
+def test_layout_has_per_object_slices_and_docstring_sections(env):
+    base = env.unwrapped
+    layout = base.observation_layout
+    for spec in base.objects:
+        for part, n in (("pos", 3), ("quat", 4), ("vel", 3), ("angvel", 3), ("com", 3)):
+            sl = layout[f"{spec.name}_{part}"]
+            assert sl.stop - sl.start == n
+    assert max(s.stop for s in layout.values()) == env.observation_space.shape[0]
+    for section in ("## Rewards", "## Starting State", "## Episode End", "## Version History"):
+        assert section in type(base).__doc__
+
+
+def test_pick_and_lift_v1_starts_where_v0_does():
+    v0, v1 = gym.make("drake_env/PickAndLift-v0"), gym.make("drake_env/PickAndLift-v1")
+    layout = v1.unwrapped.observation_layout
+    assert {k: layout[k] for k in OBSERVATION_LAYOUT} == OBSERVATION_LAYOUT
+    for seed in (0, 5):
+        np.testing.assert_array_equal(v0.reset(seed=seed)[0], v1.reset(seed=seed)[0][:39])
+    v0.close()
+    v1.close()
+
+
+def test_unknown_task_option_is_one_line():
+    with pytest.raises(ValueError, match=r"unknown option 'colour'; valid: action_mode, render_mode") as exc:
+        gym.make("drake_env/PickAndLift-v1", colour="blue")
+    assert "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(size=(0.04, 0.0, 0.04)), "size must be 3 positive extents"),
+        (dict(size=(0.04, -0.01, 0.04)), "size must be 3 positive extents"),
+        (dict(mass=0.0), "mass must be a positive number"),
+        (dict(mass=-1.0), "mass must be a positive number"),
+        (dict(shape="sphere"), "unknown shape 'sphere'; valid: box"),
+        (dict(com=(0.03, 0, 0)), "must lie inside the box"),
+        (dict(friction=0.0), "friction must be positive"),
+    ],
+)
+def test_bad_object_is_one_line(kwargs, match):
+    with pytest.raises(ValueError, match=match) as exc:
+        ObjectSpec("box", **kwargs)
+    assert "\n" not in str(exc.value)
+
+
+def test_bad_goal_is_one_line():
+    with pytest.raises(ValueError, match="radius must be positive"):
+        GoalSpec("goal", radius=0.0)

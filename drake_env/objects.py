@@ -48,6 +48,12 @@ class ObjectSpec:
     """RGBA in [0, 1]."""
     shape: str = "box"
     """One of :data:`SHAPES`."""
+    dissipation: float = 3.0
+    """Hunt–Crossley dissipation of its hydroelastic contact, s/m (>= 0; v0's cube's value). Noticed: a cube set down
+    yawed can rock on the table in a small limit cycle (±0.4 mm, 2–8 cm/s; 3 of 20 random drops from 0–12 mm at
+    random yaw); 15–30 s/m removes it but also stops the squeeze from turning a yawed cube square in the fingers (the
+    expert then loses it on the lift), so v1 keeps 3.0 and measures "resting" over a control step instead
+    (:data:`drake_env.task_env.RESTING_STEP_M`)."""
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name.isidentifier():
@@ -61,6 +67,8 @@ class ObjectSpec:
             raise ValueError(f"object {self.name!r}: mass must be a positive number of kg, got {self.mass!r}")
         if not (np.isfinite(self.friction) and self.friction > 0):
             raise ValueError(f"object {self.name!r}: friction must be positive, got {self.friction!r}")
+        if not (np.isfinite(self.dissipation) and self.dissipation >= 0):
+            raise ValueError(f"object {self.name!r}: dissipation must be >= 0 s/m, got {self.dissipation!r}")
         com = _vec(f"object {self.name!r} com", self.com, 3)
         if np.any(np.abs(com) > np.array(size) / 2):
             raise ValueError(f"object {self.name!r}: com {com} must lie inside the box (|com| <= size / 2)")
@@ -104,7 +112,7 @@ class ObjectSpec:
         <drake:proximity_properties>
           <drake:compliant_hydroelastic/>
           <drake:hydroelastic_modulus>{HYDROELASTIC_MODULUS_PA}</drake:hydroelastic_modulus>
-          <drake:hunt_crossley_dissipation>3.0</drake:hunt_crossley_dissipation>
+          <drake:hunt_crossley_dissipation>{self.dissipation}</drake:hunt_crossley_dissipation>
           <drake:mu_dynamic>{self.friction}</drake:mu_dynamic>
           <drake:mu_static>{self.friction}</drake:mu_static>
         </drake:proximity_properties>

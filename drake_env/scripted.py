@@ -1,6 +1,7 @@
 """A scripted expert for ``ee_delta`` mode that solves both tasks from the observation alone.
 
-``python -m drake_env.scripted --episodes 20`` runs it on Pick-and-Lift and prints its success rate.
+``ebeac-expert --env ID --episodes 100`` (or ``python -m drake_env.scripted``) runs it on any registered task and
+prints its success rate.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from models import robot as robot_model
 from models.observation import OBSERVATION_LAYOUT as L
 
 from .base import MAX_TCP_STEP_M
+from .task_expert import TaskExpert
 
 log = logging.getLogger(__name__)
 
@@ -31,15 +33,21 @@ class Expert:
     """A small state machine ``obs -> action``; the phase is read from ``obs`` (its one counter, the squeeze
     steps, resets itself whenever the pads are not on the cube, so it needs no reset between episodes).
 
+    A v1 task (:class:`~drake_env.task_env.TaskEnv`) gets its :class:`~drake_env.task_expert.TaskExpert`
+    (``grasp_at``: ``"com"`` or ``"centre"``); what follows is the v0 expert, unchanged.
+
     Phases: approach above the cube (open) → descend to the cube centre → close → carry to the target
     (Pick-and-Lift), or straight to the target (Reach). ``hold=True`` stops moving once grasped (the
     "grasp and hold still" policy used to test the reward's middle range).
     """
 
-    def __init__(self, env: gym.Env, hold: bool = False, gain: float = 1.0):
+    def __init__(self, env: gym.Env, hold: bool = False, gain: float = 1.0, grasp_at: str | None = None):
+        from .task_env import TaskEnv
+
         base = env.unwrapped
         if getattr(base, "action_mode", None) != "ee_delta":
             raise ValueError("Expert needs action_mode='ee_delta'")
+        self._task = TaskExpert(env, grasp_at=grasp_at, gain=gain) if isinstance(base, TaskEnv) else None
         self.reach_only = type(base).__name__ == "ReachEnv"
         self.hold = hold
         self.gain = gain
@@ -50,6 +58,8 @@ class Expert:
         return np.r_[delta, gripper].astype(np.float32)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if self._task is not None:
+            return self._task(obs)
         tcp, cube, target = obs[L["tcp_pos"]], obs[L["cube_pos"]], obs[L["target_pos"]]
         fingers = obs[L["finger_pos"]]
         if self.reach_only:
@@ -96,9 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="ebeac-expert", description="Run the scripted expert and print its success rate."
     )
-    parser.add_argument(
-        "--env", default="drake_env/PickAndLift-v0", choices=["drake_env/PickAndLift-v0", "drake_env/Reach-v0"]
-    )
+    parser.add_argument("--env", default="drake_env/PickAndLift-v0", choices=[t[0] for t in drake_env.TASKS])
+    parser.add_argument("--grasp-at", choices=["com", "centre"], help="v1 tasks: grasp at the CoM or the centre")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
@@ -106,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         print("ebeac-expert: --episodes must be at least 1", file=sys.stderr)
         return 2
     env = gym.make(args.env)
-    results = run_episodes(env, Expert(env), args.episodes, args.seed)
+    results = run_episodes(env, Expert(env, grasp_at=args.grasp_at), args.episodes, args.seed)
     env.close()
     rate = np.mean([r["success"] for r in results])
     mean_return = np.mean([r["return"] for r in results])

@@ -40,8 +40,10 @@ log = logging.getLogger(__name__)
 
 JOINT_NOISE_RAD = 0.02
 """Start: the home configuration plus uniform joint noise of this size (as v0)."""
-RESTING_SPEED_M_S = 0.02
-"""An object is resting when its centre moves slower than this."""
+RESTING_STEP_M = 0.002
+"""An object is resting when its centre moved less than this over the last control step (a mean speed under 4 cm/s).
+Choice: over a step, not the instantaneous velocity, because a compliant cube resting on the rigid table can rock in
+a limit cycle of ±0.4 mm at 2–8 cm/s (:attr:`drake_env.objects.ObjectSpec.dissipation`)."""
 RELEASE_OPEN_M = 0.04
 """Fingers open and clear: no pad force on the object, and each pad at least this far from the mid-plane (fully open
 is 0.045 m; a 4 cm-wide object then has 2 cm of air on each side)."""
@@ -95,6 +97,8 @@ class TaskEnv(ArmCubeEnv):
             (bodies[n], L[f"{n}_pos"], L[f"{n}_quat"], L[f"{n}_vel"], L[f"{n}_angvel"], L[f"{n}_com"]) for n in names
         ]
         self._goal_slots = [(bodies[g], L[f"{g}_pos"]) for g in goal_names]
+        self._object_pos = [(n, L[f"{n}_pos"]) for n in names]
+        self._prev_pos: dict = {}
         self._robot_slots = tuple(L[k] for k in ("joint_pos", "finger_pos", "joint_vel", "finger_vel"))
         self.pad_forces = PadForces(self.scene, {n: bodies[n] for n in names})
         self.com = {o.name: np.array(o.com) for o in self.objects}
@@ -147,6 +151,7 @@ class TaskEnv(ArmCubeEnv):
         s.simulator.Initialize()
         self._stepped = False
         self.pad_forces.clear()
+        self._prev_pos = {}
         self._observe()
 
     # ----------------------------------------------------------------- observation and grasp
@@ -185,8 +190,12 @@ class TaskEnv(ArmCubeEnv):
         return not self.pads_touch(name) and bool(np.all(obs[self.observation_layout["finger_pos"]] >= RELEASE_OPEN_M))
 
     def resting(self, obs: np.ndarray, name: str) -> bool:
-        v = obs[self.observation_layout[f"{name}_vel"]]
-        return float(np.sqrt(v @ v)) < RESTING_SPEED_M_S
+        """``name`` moved less than :data:`RESTING_STEP_M` over the last control step (False before the first)."""
+        prev = self._prev_pos.get(name)
+        if prev is None:
+            return False
+        d = obs[self.observation_layout[f"{name}_pos"]] - prev
+        return float(np.sqrt(d @ d)) < RESTING_STEP_M
 
     def lowest_z(self, obs: np.ndarray, name: str) -> float:
         """Height of the object's lowest corner above the table, m (from its observed pose)."""
@@ -218,6 +227,7 @@ class TaskEnv(ArmCubeEnv):
         if failure is not None:
             evaluation = {"is_success": False, "is_grasped": False, "stage": 0}
             return self._obs.copy(), 0.0, False, True, self._info(evaluation, {}, failure)
+        self._prev_pos = {name: self._obs[sl].copy() for name, sl in self._object_pos}
         obs = self._observe()
         self.pad_forces.update()
         evaluation = self.evaluate(obs)
@@ -233,6 +243,30 @@ class TaskEnv(ArmCubeEnv):
 
     def compute_dense_reward(self, obs: np.ndarray, evaluation: dict) -> tuple[float, dict]:
         raise NotImplementedError
+
+
+OBJECT_XY_LOW = np.array([0.20, -0.02])
+OBJECT_XY_HIGH = np.array([0.32, 0.22])
+"""v0's cube start box on the table (m): the tasks draw their first object's xy uniformly in it."""
+REACH_XY_LOW = np.array([0.15, -0.06])
+REACH_XY_HIGH = np.array([0.37, 0.26])
+"""Goals and second objects on the table stay in this box (m): top-down IK reaches all of it."""
+
+
+def xy_apart(rng, xy, r_low: float, r_high: float, tries: int = 100) -> np.ndarray:
+    """A point on the table ``r_low``..``r_high`` m from ``xy`` in a uniform direction, inside the reach box
+    (:data:`REACH_XY_LOW`, :data:`REACH_XY_HIGH`); drawn from ``rng`` (redrawn until inside, then clipped)."""
+    for _ in range(tries):
+        angle, r = rng.uniform(-np.pi, np.pi), rng.uniform(r_low, r_high)
+        p = np.asarray(xy) + r * np.array([np.cos(angle), np.sin(angle)])
+        if np.all(p >= REACH_XY_LOW) and np.all(p <= REACH_XY_HIGH):
+            return p
+    return np.clip(p, REACH_XY_LOW, REACH_XY_HIGH)
+
+
+def tilt(obs: np.ndarray, quat: slice) -> float:
+    """Angle between an observed object's z axis and world z, rad."""
+    return float(np.arccos(min(abs(quat_matrix(obs[quat])[2, 2]), 1.0)))
 
 
 def dist(obs: np.ndarray, a: slice, b: slice | np.ndarray) -> float:

@@ -93,3 +93,12 @@ def test_bad_object_is_one_line(kwargs, match):
 def test_bad_goal_is_one_line():
     with pytest.raises(ValueError, match="radius must be positive"):
         GoalSpec("goal", radius=0.0)
+
+
+def test_expert_solves_the_task_from_the_observation(env):
+    """The scripted expert (drake_env.scripted.Expert) on 10 seeds (the 100-seed rates are in the README)."""
+    from drake_env.scripted import Expert, run_episodes
+
+    results = run_episodes(env, Expert(env), 10, seed=1000)
+    assert sum(r["success"] for r in results) >= 9, results
+    assert all(r["return"] > 100 for r in results if r["success"])

@@ -18,6 +18,7 @@ TASKS = (
     ("drake_env/Reach-v0", "drake_env.tasks:ReachEnv", 50),
     ("drake_env/PickAndLift-v1", "drake_env.tasks_v1.pick_and_lift:PickAndLiftV1", 100),
     ("drake_env/PickAndPlace-v1", "drake_env.tasks_v1.pick_and_place:PickAndPlaceV1", 100),
+    ("drake_env/Stack-v1", "drake_env.tasks_v1.stack:StackV1", 100),
 )
 """(id, entry point, step limit) of every registered env: a new task is its file plus one line here."""
 

@@ -27,6 +27,9 @@ ALIGN_XY_M = 0.006
 """Release tasks: lower the object onto the goal once its centre is this close to the goal point in xy."""
 RELEASE_Z_M = 0.003
 """Release tasks: open once the object's centre is within this height of its goal point (and aligned in xy)."""
+STALLED_Z_M = 0.009
+"""Release tasks: also open when the object has stopped descending within this height of its goal point (it sits on
+its support: a compliant cube on a compliant cube rests a few mm lower than their nominal sizes put it)."""
 AT_GOAL_XY_M = 0.012
 """Release tasks: an object this close to the goal point in xy, and within 1 cm in height, counts as delivered."""
 BACK_OFF_M = 0.08
@@ -44,7 +47,7 @@ class TaskExpert:
             raise ValueError(f"grasp_at must be 'com' or 'centre', got {grasp_at!r}")
         L, b = base.observation_layout, base.binding
         self.base = base
-        self.sl = {k: L[f"{b.object}_{k}"] for k in ("pos", "quat", "com")}
+        self.sl = {k: L[f"{b.object}_{k}"] for k in ("pos", "quat", "com", "vel")}
         self.tcp, self.fingers = L["tcp_pos"], L["finger_pos"]
         self.goal_sl, self.offset = L[b.goal], np.asarray(b.goal_offset, float)
         self.release = b.release
@@ -72,8 +75,9 @@ class TaskExpert:
         near = np.hypot(*(centre - tcp)[:2]) < 0.02 and abs(obj[2] - tcp[2]) < 0.025
         closed_on = np.all(fingers < half_width) and np.all(fingers > 0.012) and near
         self._closed_steps = self._closed_steps + 1 if closed_on else 0
-        if closed_on:
-            release_now = np.hypot(*to_goal[:2]) < 1.5 * ALIGN_XY_M and abs(to_goal[2]) < RELEASE_Z_M
+        if closed_on:  # at the goal point, or stalled just above it (set down on a compliant support)
+            stalled = abs(float(obs[self.sl["vel"]][2])) < 0.01 and abs(to_goal[2]) < STALLED_Z_M
+            release_now = np.hypot(*to_goal[:2]) < 1.5 * ALIGN_XY_M and (abs(to_goal[2]) < RELEASE_Z_M or stalled)
         else:
             release_now = delivered  # set down: keep opening, then back off
         if self.release and release_now:
@@ -83,8 +87,10 @@ class TaskExpert:
         if self._closed_steps > SQUEEZE_STEPS:
             carry = tcp - obj  # keep the grasp offset: bring the object's centre to the goal point
             if self.release and np.hypot(*to_goal[:2]) > ALIGN_XY_M:
-                high = max(goal[2] + CARRY_CLEARANCE_M, obj[2])
-                return self._move(tcp, np.r_[goal[:2], high] + carry, 1.0)
+                high = goal[2] + CARRY_CLEARANCE_M
+                if obj[2] < high - 0.01 and np.hypot(*to_goal[:2]) > 3 * AT_GOAL_XY_M:
+                    return self._move(tcp, np.r_[obj[:2], high] + carry, 1.0)  # straight up first: clear the rest
+                return self._move(tcp, np.r_[goal[:2], max(high, obj[2])] + carry, 1.0)
             if self.release:
                 return self._move(tcp, goal + carry, 1.0) * np.array([0.5, 0.5, 0.5, 1.0], np.float32)
             return self._move(tcp, goal + carry, 1.0)

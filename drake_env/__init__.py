@@ -19,6 +19,7 @@ TASKS = (
     ("drake_env/PickAndLift-v1", "drake_env.tasks_v1.pick_and_lift:PickAndLiftV1", 100),
     ("drake_env/PickAndPlace-v1", "drake_env.tasks_v1.pick_and_place:PickAndPlaceV1", 100),
     ("drake_env/Stack-v1", "drake_env.tasks_v1.stack:StackV1", 100),
+    ("drake_env/OffCentreLift-v1", "drake_env.tasks_v1.off_centre_lift:OffCentreLiftV1", 100),
 )
 """(id, entry point, step limit) of every registered env: a new task is its file plus one line here."""
 

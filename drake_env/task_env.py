@@ -64,7 +64,8 @@ class Binding:
     release: bool = False
     """The task ends by setting the object down at the goal and letting go (the expert opens and backs off)."""
     grasp_at_com: bool = False
-    """The expert grasps at the object's CoM (read from ``<object>_com``) rather than at its geometric centre."""
+    """The object's reference point is its CoM (read from ``<object>_com``), not its geometric centre: the expert
+    grasps there and brings that point to the goal (the task measures success on it)."""
 
 
 class TaskEnv(ArmCubeEnv):

@@ -19,8 +19,12 @@ HOVER_M = 0.06
 """Approach height of the TCP above the grasp point before descending (as the v0 expert)."""
 GRASP_DEPTH_M = 0.008
 """The TCP closes this far below the object's centre (as the v0 expert)."""
-SQUEEZE_STEPS = 2
-"""Steps to keep squeezing once the pads are on the object, before moving it."""
+CLOSE_XY_M = 0.004
+"""Close once the TCP is this close to the grasp point in xy (v0's expert: 8 mm; a heavy off-centre load needs the
+grasp on its CoM)."""
+SQUEEZE_STEPS = 4
+"""Steps to keep squeezing once the pads are on the object, before moving it (v0: 2; the 0.8 kg box needs the full
+20 N on both pads before it is lifted)."""
 CARRY_CLEARANCE_M = 0.05
 """Release tasks: carry the object this far above its goal point until within :data:`ALIGN_XY_M` of it in xy."""
 ALIGN_XY_M = 0.006
@@ -85,7 +89,7 @@ class TaskExpert:
                 return np.array([0, 0, 0, -1.0], np.float32)  # open in place
             return self._move(tcp, np.r_[tcp[:2], goal[2] + BACK_OFF_M], -1.0)  # back off upward
         if self._closed_steps > SQUEEZE_STEPS:
-            carry = tcp - obj  # keep the grasp offset: bring the object's centre to the goal point
+            carry = tcp - centre  # keep the grasp offset: bring the grasp's reference point to the goal point
             if self.release and np.hypot(*to_goal[:2]) > ALIGN_XY_M:
                 high = goal[2] + CARRY_CLEARANCE_M
                 if obj[2] < high - 0.01 and np.hypot(*to_goal[:2]) > 3 * AT_GOAL_XY_M:
@@ -94,7 +98,7 @@ class TaskExpert:
             if self.release:
                 return self._move(tcp, goal + carry, 1.0) * np.array([0.5, 0.5, 0.5, 1.0], np.float32)
             return self._move(tcp, goal + carry, 1.0)
-        if closed_on or (xy_err < 0.008 and z_err < 0.008):
+        if closed_on or (xy_err < CLOSE_XY_M and z_err < 0.008):
             return np.array([0, 0, 0, 1.0], np.float32)  # close (and keep squeezing)
         if np.all(fingers < robot_model.FINGER_OPEN_M - 0.005):
             return self._move(tcp, tcp + np.array([0, 0, 0.02]), -1.0)  # re-open while backing off

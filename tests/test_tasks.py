@@ -102,3 +102,37 @@ def test_expert_solves_the_task_from_the_observation(env):
     results = run_episodes(env, Expert(env), 10, seed=1000)
     assert sum(r["success"] for r in results) >= 9, results
     assert all(r["return"] > 100 for r in results if r["success"])
+
+
+def test_off_centre_load_swings_when_grasped_at_its_centre():
+    """The task's point: grasped at the geometric centre the box swings out of level; at its CoM it stays level."""
+    from drake_env.scripted import Expert
+
+    env = gym.make("drake_env/OffCentreLift-v1")
+    max_tilt = {}
+    for grasp_at in ("centre", "com"):
+        expert, tilts = Expert(env, grasp_at=grasp_at), []
+        for seed in range(3):
+            obs, info = env.reset(seed=seed)
+            worst = 0.0
+            for _ in range(40):
+                obs, _, terminated, truncated, info = env.step(expert(obs))
+                if info["stage"] == 2:
+                    worst = max(worst, info["tilt_rad"])
+                if terminated or truncated:
+                    break
+            tilts.append(worst)
+        max_tilt[grasp_at] = tilts
+    env.close()
+    assert min(max_tilt["centre"]) > np.radians(20) and max(max_tilt["com"]) < np.radians(10), max_tilt
+
+
+def test_task_options_are_checked():
+    with pytest.raises(ValueError, match="unknown option 'com_limit'; valid: .*com_offset_m"):
+        gym.make("drake_env/OffCentreLift-v1", com_limit=0.05)
+    with pytest.raises(ValueError, match="com_offset_m must be"):
+        gym.make("drake_env/OffCentreLift-v1", com_offset_m=(0.05, 0.2))
+    env = gym.make("drake_env/OffCentreLift-v1", com_offset_m=(0.0, 0.0))
+    obs, _ = env.reset(seed=0)
+    assert not obs[env.unwrapped.observation_layout["box_com"]].any()
+    env.close()

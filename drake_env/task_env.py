@@ -203,6 +203,11 @@ class TaskEnv(ArmCubeEnv):
         R = quat_matrix(obs[self.observation_layout[f"{name}_quat"]])
         return float(obs[self.observation_layout[f"{name}_pos"]][2] - np.abs(R[2]) @ self._specs[name].half)
 
+    def heuristic_view_spec(self) -> dict:
+        """What the heuristics read (``heuristics.view.TaskView.from_layout``): active object, goal, object size."""
+        b = self.binding
+        return {"object": b.object, "goal": b.goal, "goal_offset": b.goal_offset, "size": self._specs[b.object].size}
+
     def goal_point(self, obs: np.ndarray) -> np.ndarray:
         """Where the active object's centre must go (the :class:`Binding`), m."""
         b = self.binding

@@ -21,10 +21,9 @@ import math
 import numpy as np
 
 from models import robot as robot_model
-from models.scene import CUBE_COM_C
 
 from .kinematics import Kinematics, chain_offsets, load_model
-from .registry import CUBE_HALF_M, Heuristic, Scratch
+from .registry import Heuristic, Scratch
 
 DIFF_M = 4.1
 """Bound of a coordinate difference of two observed points, m (positions are clipped to +-2 m; COM margin)."""
@@ -54,7 +53,6 @@ DESCEND_XY_M = 0.01
 """Plan phase 1 (descend to the grasp) once the TCP is within this xy distance of the cube, above it."""
 WAYPOINTS = ("pregrasp", "grasp", "target")
 """Plan phases 0, 1, 2 and their waypoints (also the IK cache's phase keys)."""
-_COM_C = np.asarray(CUBE_COM_C, float)
 _ARM = tuple(j.removesuffix("_joint") for j in robot_model.ARM_JOINTS)
 _HALF_PI = 0.5 * math.pi
 _QUARTER_PI = 0.25 * math.pi
@@ -117,7 +115,6 @@ def alignment(kin, obs, s=None, out=None):
 
 
 # ------------------------------------------------------------------------------------------------- grasp
-_CUBE_VERTS_C = CUBE_HALF_M * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
 _CUBE_EDGES = np.array([(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1])
 
 
@@ -129,7 +126,7 @@ def cube_extent_under_pads(s: Scratch) -> tuple[float, float] | None:
     that cut lie at projected vertices inside the strip or where the strip's edges cross projected cube
     edges. None when the cube misses the strip.
     """
-    V = _CUBE_VERTS_C @ s.R_TC.T + s.p_TC_T  # (8, 3) cube vertices in T
+    V = s.verts_C @ s.R_TC.T + s.p_TC_T  # (8, 3) the active object's vertices in T
     x, y = V[:, 0], V[:, 1]
     inside = np.abs(x) <= PAD_HALF_WIDTH_M
     xa, xb = x[_CUBE_EDGES[:, 0]], x[_CUBE_EDGES[:, 1]]
@@ -168,7 +165,7 @@ def grasp_signals(s: Scratch) -> tuple[bool, bool, bool]:
             between = gap_left >= -PENETRATION_TOL_M and gap_right >= -PENETRATION_TOL_M
             closed = between and gap_left <= CONTACT_TOL_M and gap_right <= CONTACT_TOL_M
             s.memo["gaps"] = (gap_left, gap_right)
-    lowest = float(s.p_WC[2]) - CUBE_HALF_M * float(np.abs(s.R_WC[2]).sum())
+    lowest = s.lowest_z()
     g = (between, closed, lowest >= LIFT_M)
     s.memo["grasp"] = g
     return g
@@ -185,7 +182,7 @@ def grasp(kin, obs, s=None, out=None):
 def com(kin, obs, s=None, out=None):
     """``p_TCom`` expressed in G (cube COM minus the TCP, in the palm frame) and its norm, m."""
     s, out = _scratch(kin, obs, s), _out(out, 4)
-    p_TCom_T = s.p_TC_T + s.R_TC @ _COM_C  # the cube's COM relative to the grasp centre (tcp), in T
+    p_TCom_T = s.p_TC_T + s.R_TC @ s.com_C  # the object's CoM relative to the grasp centre (tcp), in T
     p_G = kin.R_GT @ p_TCom_T  # ... expressed in the palm frame G
     out[:3] = p_G
     out[3] = _norm3(p_G)

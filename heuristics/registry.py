@@ -18,11 +18,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from models.observation import OBS_DIM
-from models.observation import OBSERVATION_LAYOUT as L
 from models.scene import CUBE_SIZE_M
 
 from .kinematics import Kinematics
+from .view import V0, TaskView, box_vertices
 
 log = logging.getLogger(__name__)
 
@@ -76,9 +75,18 @@ class Scratch:
     ``memo``: per-observation results families share (grasp signals, waypoint IK), cleared by ``load``.
     """
 
-    __slots__ = ("q", "p_WT", "R_WT", "p_WC", "R_WC", "p_WTarget", "p_TC_T", "R_TC", "half_T", "memo")
+    __slots__ = (
+        *("q", "p_WT", "R_WT", "p_WC", "R_WC", "p_WTarget", "p_TC_T", "R_TC", "half_T", "memo"),
+        *("view", "half", "verts_C", "com_C"),
+    )
 
-    def __init__(self):
+    def __init__(self, view: TaskView = V0):
+        self.view = view
+        """Where the active object and the goal lie in the observation (:mod:`heuristics.view`); v0's by default."""
+        self.half = np.array(view.half)
+        self.verts_C = box_vertices(view.half)
+        self.com_C = np.array(view.com_const, float)
+        """The active object's CoM in its frame: read from the observation where it carries it."""
         self.q = np.zeros(8)
         self.p_WT = np.zeros(3)
         self.R_WT = np.eye(3)
@@ -91,23 +99,34 @@ class Scratch:
         self.memo: dict = {}
 
     def load(self, kin: Kinematics, obs: np.ndarray) -> Scratch:
-        """Fill from one observation ``(39,)`` (one Pinocchio FK call)."""
-        q = self.q
-        q[:6] = obs[L["joint_pos"]]
-        q[6:] = obs[L["finger_pos"]]
+        """Fill from one observation (one Pinocchio FK call)."""
+        v, q = self.view, self.q
+        q[:6] = obs[v.joint_pos]
+        q[6:] = obs[v.finger_pos]
         kin.forward(q)
         X_WT = kin.data.oMf[kin.tcp_id]
         self.p_WT[:] = X_WT.translation
         self.R_WT[:] = X_WT.rotation
-        self.p_WC[:] = obs[L["cube_pos"]]
-        quat_to_matrix(obs[L["cube_quat"]], self.R_WC)
-        self.p_WTarget[:] = obs[L["target_pos"]]
+        self.p_WC[:] = obs[v.obj_pos]
+        quat_to_matrix(obs[v.obj_quat], self.R_WC)
+        v.goal_point(obs, self.p_WTarget)
+        if v.obj_com is not None:
+            self.com_C[:] = obs[v.obj_com]
         np.dot(self.R_WT.T, self.p_WC - self.p_WT, out=self.p_TC_T)
         np.dot(self.R_WT.T, self.R_WC, out=self.R_TC)
-        np.abs(self.R_TC).sum(axis=1, out=self.half_T)
-        self.half_T *= CUBE_HALF_M
+        if v.is_cube:  # v0's arithmetic, bit for bit
+            np.abs(self.R_TC).sum(axis=1, out=self.half_T)
+            self.half_T *= self.half[0]
+        else:
+            np.dot(np.abs(self.R_TC), self.half, out=self.half_T)
         self.memo.clear()
         return self
+
+    def lowest_z(self) -> float:
+        """Height of the active object's lowest corner, m (from its observed pose)."""
+        if self.view.is_cube:
+            return float(self.p_WC[2]) - float(self.half[0]) * float(np.abs(self.R_WC[2]).sum())
+        return float(self.p_WC[2]) - float(np.abs(self.R_WC[2]) @ self.half)
 
 
 def quat_to_matrix(wxyz: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -147,12 +166,12 @@ def get(name: str) -> Heuristic:
 class HeuristicSet:
     """An ordered set of heuristic families: ``z = concat(f_1(s), ..., f_K(s))``.
 
-    ``__call__`` takes one observation ``(39,)`` -> ``(dim,)`` or a batch ``(N, 39)`` -> ``(N, dim)``,
-    float32. Forward kinematics is computed once per observation and shared (:class:`Scratch`).
+    ``__call__`` takes one observation ``(D,)`` -> ``(dim,)`` or a batch ``(N, D)`` -> ``(N, dim)``, float32, where
+    ``D = view.dim`` (39 for v0). Forward kinematics is computed once per observation and shared (:class:`Scratch`).
     Values are not clipped here (they lie within ``low``/``high`` by construction; the wrapper clips).
     """
 
-    def __init__(self, heuristics: Sequence[Heuristic], kin: Kinematics | None = None):
+    def __init__(self, heuristics: Sequence[Heuristic], kin: Kinematics | None = None, view: TaskView = V0):
         if not heuristics:
             raise ValueError(f"a heuristic set needs at least one family; valid: {', '.join(available())} (or 'all')")
         self.heuristics = tuple(heuristics)
@@ -168,10 +187,12 @@ class HeuristicSet:
             self.slices[h.name] = slice(start, start + h.dim)
             start += h.dim
         self._parts = tuple((h.fn, self.slices[h.name]) for h in self.heuristics)
-        self._scratch = Scratch()
+        self.view = view
+        """The task's active object and goal in its observation (:mod:`heuristics.view`)."""
+        self._scratch = Scratch(view)
 
     @classmethod
-    def parse(cls, spec: str, kin: Kinematics | None = None) -> HeuristicSet:
+    def parse(cls, spec: str, kin: Kinematics | None = None, view: TaskView = V0) -> HeuristicSet:
         """``"distance,alignment,grasp"`` -> that ordered set; ``"all"`` -> every family.
 
         Raises ``ValueError`` (naming the valid families) for an empty spec, an unknown or a repeated name.
@@ -189,7 +210,7 @@ class HeuristicSet:
             if n in seen:
                 raise ValueError(f"heuristic {n!r} repeated in {spec!r}; valid: {', '.join(valid)} (or 'all')")
             seen.add(n)
-        return cls([get(n) for n in names], kin)
+        return cls([get(n) for n in names], kin, view)
 
     @property
     def spec(self) -> str:
@@ -206,13 +227,14 @@ class HeuristicSet:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs)
-        if obs.ndim == 1 and obs.shape[0] == OBS_DIM:
+        n = self.view.dim
+        if obs.ndim == 1 and obs.shape[0] == n:
             out = np.empty(self.dim, np.float32)
             self._one(obs, out)
             return out
-        if obs.ndim == 2 and obs.shape[1] == OBS_DIM:
+        if obs.ndim == 2 and obs.shape[1] == n:
             out = np.empty((obs.shape[0], self.dim), np.float32)
             for i in range(obs.shape[0]):
                 self._one(obs[i], out[i])
             return out
-        raise ValueError(f"observation must have shape ({OBS_DIM},) or (N, {OBS_DIM}), got {obs.shape}")
+        raise ValueError(f"observation must have shape ({n},) or (N, {n}), got {obs.shape}")

@@ -7,10 +7,9 @@ import logging
 import gymnasium as gym
 import numpy as np
 
-from models.observation import OBS_DIM, OBSERVATION_LAYOUT
-
 from .kinematics import Kinematics
 from .registry import HeuristicSet
+from .view import TaskView
 
 log = logging.getLogger(__name__)
 
@@ -22,7 +21,8 @@ class HeuristicObservation(gym.ObservationWrapper, gym.utils.RecordConstructorAr
     ``Dict(state=<the env's Box>, heuristic=Box(set.low, set.high, (set.dim,), float32))``. z is recomputed
     from the state alone at every ``reset``/``step`` and clipped to its (finite) bounds.
 
-    Works inside ``SyncVectorEnv`` and ``AsyncVectorEnv`` (each copy builds its own Pinocchio data and IK
+    Works on every task: v0's layout, or a v1 task's (its active object and goal, :mod:`heuristics.view`). Works
+    inside ``SyncVectorEnv`` and ``AsyncVectorEnv`` (each copy builds its own Pinocchio data and IK
     cache in its process). ``heuristics`` is a spec string (``"distance,alignment,grasp"``) or a set.
     """
 
@@ -31,15 +31,15 @@ class HeuristicObservation(gym.ObservationWrapper, gym.utils.RecordConstructorAr
         gym.utils.RecordConstructorArgs.__init__(self, heuristics=spec)  # lets gym.make re-create the wrapped env
         gym.ObservationWrapper.__init__(self, env)
         space = env.observation_space
-        if not isinstance(space, gym.spaces.Box) or space.shape != (OBS_DIM,):
-            raise ValueError(f"HeuristicObservation needs a Box({OBS_DIM},) observation space, got {space}")
-        layout = getattr(env.unwrapped, "observation_layout", None)
-        if layout is not None and dict(layout) != OBSERVATION_LAYOUT:
-            raise ValueError("the env's observation_layout differs from models.observation.OBSERVATION_LAYOUT")
+        if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
+            raise ValueError(f"HeuristicObservation needs a flat Box observation space, got {space}")
+        view = TaskView.from_env(env)  # v0's layout, or a v1 task's active object and goal
+        if space.shape != (view.dim,):
+            raise ValueError(f"HeuristicObservation needs a Box({view.dim},) observation space, got {space}")
         if isinstance(heuristics, HeuristicSet):
-            self.heuristic_set = HeuristicSet(heuristics.heuristics, Kinematics(heuristics.kin.model))
+            self.heuristic_set = HeuristicSet(heuristics.heuristics, Kinematics(heuristics.kin.model), view)
         else:
-            self.heuristic_set = HeuristicSet.parse(heuristics)
+            self.heuristic_set = HeuristicSet.parse(heuristics, view=view)
         hs = self.heuristic_set
         self.observation_space = gym.spaces.Dict(
             {"state": space, "heuristic": gym.spaces.Box(hs.low, hs.high, (hs.dim,), np.float32)}

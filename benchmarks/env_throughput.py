@@ -1,6 +1,13 @@
 """Env steps per second: each env and action mode, one process and an AsyncVectorEnv over 2 workers.
 
     python benchmarks/env_throughput.py [--steps 2000] [--panda] [--case PickAndLift-v0_ee_delta_heuristics]
+    python benchmarks/env_throughput.py --v1 --rounds 5 --steps 1000 --no-vector --profile   # issue 18's ratios
+
+``--v1`` adds every v1 task in ``ee_delta`` mode with the default heuristics; ``--rounds N`` measures every case N
+times, interleaved (round 1: each case once, then round 2, ...), and reports each case's median, so that the ratios
+(``"ratios"`` in the JSON: ``PickAndLift-v1`` over ``PickAndLift-v0`` and ``Stack-v1`` over ``PickAndLift-v1``, both
+with the default heuristics) compare cases measured side by side on a shared machine. ``--profile`` adds where a
+Pick-and-Lift-v1 step's time goes (``"profile"``). The JSON names the CPU (``"cpu"``).
 
 Random actions (uniform in the action box), episodes auto-reset. ``PickAndLift-v0_ee_delta_heuristics`` is
 the target case of the fast-env issue: Pick-and-Lift in ``ee_delta`` mode wrapped in the default heuristic
@@ -67,33 +74,77 @@ def vector(env_id, steps, workers=2, heuristics=None, **kwargs) -> float:
     return rate
 
 
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    import platform
+
+    return platform.processor() or "unknown"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--panda", action="store_true", help="also measure panda-gym's PandaPickAndPlace-v3")
     parser.add_argument("--case", action="append", help="measure only this case (a key of the JSON); repeatable")
+    parser.add_argument("--v1", action="store_true", help="also every v1 task, ee_delta, default heuristics")
+    parser.add_argument("--rounds", type=int, default=1, help="interleaved rounds per case; the median is reported")
+    parser.add_argument("--no-vector", action="store_true", help="skip the 2-worker AsyncVectorEnv measurements")
+    parser.add_argument("--profile", action="store_true", help="also profile a PickAndLift-v1 step (step_profile)")
     args = parser.parse_args()
+    import statistics
+
+    import drake_env
     from drake_env.scene import PhysicsConfig
 
     control_dt = PhysicsConfig().control_dt
-    out: dict = {}
+    out: dict = {"cpu": cpu_model()}
     # The target case first: Pick-and-Lift, ee_delta, with the default heuristic wrapper.
     cases = [("drake_env/PickAndLift-v0", "ee_delta", DEFAULT_HEURISTICS)]
+    if args.v1:
+        cases += [(t, "ee_delta", DEFAULT_HEURISTICS) for t, _, _ in drake_env.TASKS if t.endswith("-v1")]
     cases += [("drake_env/PickAndLift-v0", "ee_delta", None), ("drake_env/PickAndLift-v0", "joint_delta", None)]
     cases += [("drake_env/Reach-v0", "ee_delta", None), ("drake_env/Reach-v0", "joint_delta", None)]
+    keyed = {}
     for env_id, mode, heuristics in cases:
         key = f"{env_id.split('/')[1]}_{mode}" + ("_heuristics" if heuristics else "")
-        if args.case and key not in args.case:
-            continue
-        one = single(env_id, args.steps, heuristics, action_mode=mode)
-        two = vector(env_id, args.steps, heuristics=heuristics, action_mode=mode)
-        out[key] = {
-            "steps_per_s": round(one, 1),
-            "async2_steps_per_s": round(two, 1),
-            "async2_speedup": round(two / one, 3),
-            "sim_s_per_wall_s": round(one * control_dt, 2),
-        }
+        if not args.case or key in args.case:
+            keyed[key] = (env_id, mode, heuristics)
+    rates: dict[str, list[float]] = {key: [] for key in keyed}
+    for _ in range(args.rounds):
+        for key, (env_id, mode, heuristics) in keyed.items():
+            rates[key].append(single(env_id, args.steps, heuristics, action_mode=mode))
+    for key, (env_id, mode, heuristics) in keyed.items():
+        one = statistics.median(rates[key])
+        out[key] = {"steps_per_s": round(one, 1), "sim_s_per_wall_s": round(one * control_dt, 2)}
+        if args.rounds > 1:
+            out[key]["rounds_steps_per_s"] = [round(r, 1) for r in rates[key]]
+        if not args.no_vector:
+            two = vector(env_id, args.steps, heuristics=heuristics, action_mode=mode)
+            out[key].update(async2_steps_per_s=round(two, 1), async2_speedup=round(two / one, 3))
         print(key, out[key], flush=True)
+    ratios = {}
+    for name, (num, den) in {
+        "PickAndLift-v1_over_v0": ("PickAndLift-v1_ee_delta_heuristics", "PickAndLift-v0_ee_delta_heuristics"),
+        "Stack-v1_over_PickAndLift-v1": ("Stack-v1_ee_delta_heuristics", "PickAndLift-v1_ee_delta_heuristics"),
+    }.items():
+        if num in rates and den in rates:
+            ratios[name] = round(statistics.median(rates[num]) / statistics.median(rates[den]), 3)
+            # The same ratio round by round (each round measured the two cases minutes apart at most).
+            ratios[name + "_per_round"] = [round(a / b, 3) for a, b in zip(rates[num], rates[den], strict=True)]
+    if ratios:
+        out["ratios"] = ratios
+        print("ratios", ratios, flush=True)
+    if args.profile:
+        from step_profile import profile
+
+        out["profile"] = profile("drake_env/PickAndLift-v1", min(args.steps, 1000), DEFAULT_HEURISTICS)
+        print("profile", out["profile"], flush=True)
     if args.panda:
         one = single("PandaPickAndPlace-v3", args.steps)
         dt = 0.04  # panda-gym: 20 PyBullet substeps of 2 ms per env step

@@ -98,11 +98,13 @@ class PadForces:
                 self._f_W[body_owner[b]][pad_body[a]] += info.contact_force()
             elif a in body_owner and b in pad_body:
                 self._f_W[body_owner[a]][pad_body[b]] -= info.contact_force()
-        plant, ctx = s.plant, s.plant_context
-        R_PW = [plant.EvalBodyPoseInWorld(ctx, b).rotation().matrix().T for b in s.finger_bodies]
+        R_PW = None  # the pads' orientations, read only when some pad touches something (most steps: none)
         for name, f_W in self._f_W.items():
             f_P = self.f_P[name]
             if f_W.any():
+                if R_PW is None:
+                    plant, ctx = s.plant, s.plant_context
+                    R_PW = [plant.EvalBodyPoseInWorld(ctx, b).rotation().matrix().T for b in s.finger_bodies]
                 np.matmul(R_PW[0], f_W[0], out=f_P[0])
                 np.matmul(R_PW[1], f_W[1], out=f_P[1])
             else:

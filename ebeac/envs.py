@@ -62,7 +62,8 @@ def check_env_pair(env_id: str, heuristics: str, algo: str, needs_z: bool) -> No
         if needs_z and not isinstance(exc, gym.error.Error):
             raise EnvSpecError(
                 f"{algo} needs heuristic features z, and {env_id} has no heuristic layout ({exc}); use a drake_env "
-                f"env (drake_env/PickAndLift-v0, drake_env/Reach-v0), or sac/diayn, which work on any Box env"
+                f"env (drake_env/PickAndLift-v0, drake_env/Reach-v0, any drake_env/...-v1 task), or sac/diayn, which "
+                f"work on any Box env"
             ) from None
         raise EnvSpecError(f"{env_id} cannot be made: {exc}") from None
     try:

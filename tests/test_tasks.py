@@ -11,6 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import drake_env
+import drake_env.task_env
 from drake_env.objects import GoalSpec, ObjectSpec
 from models.observation import OBSERVATION_LAYOUT
 
@@ -136,3 +137,57 @@ def test_task_options_are_checked():
     obs, _ = env.reset(seed=0)
     assert not obs[env.unwrapped.observation_layout["box_com"]].any()
     env.close()
+
+
+class _LiftTallV1(drake_env.task_env.TaskEnv):
+    """A task written here in one class, to show that a new task needs nothing else: lift a 3 × 3 × 6 cm block.
+
+    ## Rewards
+    ``-0.1 - d(tcp, block)`` until held, then ``1 - tanh(5 d(block, target))``; +110 on success.
+
+    ## Starting State
+    Block upright on the table, xy as Pick-and-Lift's cube, yaw ±30°; target 12–18 cm above the table.
+
+    ## Episode End
+    Success (held within 5 cm of the target) terminates; the time limit truncates.
+
+    ## Version History
+    * v1: a test fixture.
+    """
+
+    objects = (ObjectSpec("block", size=(0.03, 0.03, 0.06), mass=0.15, colour=(0.2, 0.7, 0.7, 1.0)),)
+    goals = (GoalSpec("target"),)
+    binding = drake_env.task_env.Binding("block", "target_pos")
+
+    def initialize_episode(self, rng, options):
+        xy = rng.uniform([0.20, -0.02], [0.32, 0.22])
+        target = np.r_[xy + rng.uniform(-0.05, 0.05, 2), rng.uniform(0.12, 0.18)]
+        self.start(self.start_q(rng), {"block": (np.r_[xy, 0.03], rng.uniform(-0.5, 0.5))}, {"target": target})
+
+    def evaluate(self, obs):
+        L = self.observation_layout
+        held = self.is_grasped("block")
+        d = drake_env.task_env.dist(obs, L["block_pos"], L["target_pos"])
+        return {"is_success": held and d < 0.05, "is_grasped": held, "stage": int(held), "d_m": d}
+
+    def compute_dense_reward(self, obs, ev):
+        tcp = drake_env.task_env.dist(obs, self.observation_layout["tcp_pos"], self.observation_layout["block_pos"])
+        r = 1.0 - np.tanh(5.0 * ev["d_m"]) if ev["is_grasped"] else -0.1 - tcp
+        return float(r) + (110.0 if ev["is_success"] else 0.0), {}
+
+
+def test_a_new_task_is_one_class():
+    """One class (above) and one registration line: scene, layout, heuristics and the expert follow."""
+    from drake_env.scripted import Expert, run_episodes
+    from heuristics import HeuristicObservation
+
+    gym.register("drake_env_test/LiftTall-v1", entry_point=_LiftTallV1, max_episode_steps=100)
+    env = gym.make("drake_env_test/LiftTall-v1")
+    layout = env.unwrapped.observation_layout
+    assert {"block_pos", "block_quat", "block_com", "target_pos"} <= set(layout)
+    results = run_episodes(env, Expert(env), 5, seed=0)
+    assert sum(r["success"] for r in results) >= 4, results
+    wrapped = HeuristicObservation(env, "all")
+    obs, _ = wrapped.reset(seed=0)
+    assert wrapped.observation_space.contains(obs)
+    wrapped.close()

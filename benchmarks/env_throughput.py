@@ -6,7 +6,8 @@
 ``--v1`` adds every v1 task in ``ee_delta`` mode with the default heuristics; ``--rounds N`` measures every case N
 times, interleaved (round 1: each case once, then round 2, ...), and reports each case's median, so that the ratios
 (``"ratios"`` in the JSON: ``PickAndLift-v1`` over ``PickAndLift-v0`` and ``Stack-v1`` over ``PickAndLift-v1``, both
-with the default heuristics) compare cases measured side by side on a shared machine. ``--profile`` adds where a
+with the default heuristics; the median over rounds of each round's ratio) compare cases measured side by side on a
+shared machine. ``--profile`` adds where a
 Pick-and-Lift-v1 step's time goes (``"profile"``). The JSON names the CPU (``"cpu"``).
 
 Random actions (uniform in the action box), episodes auto-reset. ``PickAndLift-v0_ee_delta_heuristics`` is
@@ -134,9 +135,12 @@ def main() -> None:
         "Stack-v1_over_PickAndLift-v1": ("Stack-v1_ee_delta_heuristics", "PickAndLift-v1_ee_delta_heuristics"),
     }.items():
         if num in rates and den in rates:
-            ratios[name] = round(statistics.median(rates[num]) / statistics.median(rates[den]), 3)
-            # The same ratio round by round (each round measured the two cases minutes apart at most).
-            ratios[name + "_per_round"] = [round(a / b, 3) for a, b in zip(rates[num], rates[den], strict=True)]
+            # Paired: round by round (the two cases measured seconds apart), then the median over rounds; also the
+            # ratio of the two cases' medians (less robust to the machine's load changing between rounds).
+            per_round = [a / b for a, b in zip(rates[num], rates[den], strict=True)]
+            ratios[name] = round(statistics.median(per_round), 3)
+            ratios[name + "_of_medians"] = round(statistics.median(rates[num]) / statistics.median(rates[den]), 3)
+            ratios[name + "_per_round"] = [round(r, 3) for r in per_round]
     if ratios:
         out["ratios"] = ratios
         print("ratios", ratios, flush=True)

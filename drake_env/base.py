@@ -148,21 +148,22 @@ class ArmCubeEnv(gym.Env):
         self._watched_bodies = [s.cube_body] if s.cube_body is not None else []
         """Bodies whose leaving :data:`CUBE_REGION` is a simulation failure."""
         self._finger_indices = [b.index() for b in s.finger_bodies]
+        self._ik = (plant, s.ik_context, s.robot, s.tcp_frame, self._world_frame)
+        """(plant, context, robot instance, tcp frame, world frame) the IK runs on (v0: the scene's plant)."""
 
     def _ik_step(self, q: np.ndarray, p_des: np.ndarray, max_step: float = 0.25) -> np.ndarray:
         """One damped least-squares step of the 6-joint arm toward (p_des, R_WTCP_DOWN); returns a new (6,)."""
-        s = self.scene
-        plant, ctx = s.plant, s.ik_context
+        plant, ctx, robot, tcp_frame, world = self._ik
         q8, err, dq = self._q8, self._ik_err, self._dq
         q8[:6] = q
-        plant.SetPositions(ctx, s.robot, q8)
-        X = s.tcp_frame.CalcPoseInWorld(ctx)
+        plant.SetPositions(ctx, robot, q8)
+        X = tcp_frame.CalcPoseInWorld(ctx)
         aa = (self._R_des @ X.rotation().inverse()).ToAngleAxis()
         np.multiply(aa.axis(), aa.angle(), out=err[:3])
         np.subtract(p_des, X.translation(), out=err[3:])
-        J = plant.CalcJacobianSpatialVelocity(
-            ctx, JacobianWrtVariable.kV, s.tcp_frame, self._p_TcpOrigin, self._world_frame, self._world_frame
-        )[:, :6]
+        J = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, tcp_frame, self._p_TcpOrigin, world, world)[
+            :, :6
+        ]
         np.matmul(J.T, np.linalg.solve(J @ J.T + self._ik_damping, err), out=dq)
         np.minimum(np.maximum(dq, -max_step, out=dq), max_step, out=dq)  # = np.clip, without its overhead
         q_next = q + dq
@@ -170,9 +171,9 @@ class ArmCubeEnv(gym.Env):
 
     def tcp_pose(self, q: np.ndarray) -> RigidTransform:
         """Drake's pose of the ``tcp`` frame for arm joints ``q`` (6,) (fingers at 0)."""
-        s = self.scene
-        s.plant.SetPositions(s.ik_context, s.robot, np.r_[q, 0.0, 0.0])
-        return s.tcp_frame.CalcPoseInWorld(s.ik_context)
+        plant, ctx, robot, tcp_frame, _ = self._ik
+        plant.SetPositions(ctx, robot, np.r_[q, 0.0, 0.0])
+        return tcp_frame.CalcPoseInWorld(ctx)
 
     # ----------------------------------------------------------------- state
     def _set_state(self, q_arm, fingers, cube_xyz, cube_yaw, target_xyz):

@@ -101,9 +101,18 @@ CAMERA_TARGET = (0.24, 0.1, 0.06)
 class Scene:
     """The diagram, plant, simulator and the handles the env needs."""
 
-    def __init__(self, physics: PhysicsConfig, rgb: bool = False, meshcat=None, image_size=(640, 480), models=None):
+    def __init__(
+        self,
+        physics: PhysicsConfig,
+        rgb: bool = False,
+        meshcat=None,
+        image_size=(640, 480),
+        models=None,
+        table_sdf: str | None = None,
+    ):
         """``models``: ``[(name, sdf, gravity), ...]`` added after the robot and the table, each one model with one
-        link named ``name`` (:attr:`bodies`); ``None`` is v0's scene: the cube, then the target marker."""
+        link named ``name`` (:attr:`bodies`); ``None`` is v0's scene: the cube, then the target marker. ``table_sdf``:
+        the table's model (``None``: v0's, :func:`models.scene.table_sdf`)."""
         builder = DiagramBuilder()
         config = MultibodyPlantConfig(
             time_step=physics.time_step,
@@ -119,7 +128,7 @@ class Scene:
             scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams(backend="EGL")))
         parser = Parser(plant)
         self.robot = parser.AddModels(str(robot_model.robot_urdf_path()))[0]
-        self.table = parser.AddModelsFromString(scene_model.table_sdf(), "sdf")[0]
+        self.table = parser.AddModelsFromString(table_sdf or scene_model.table_sdf(), "sdf")[0]
         if models is None:
             models = [("cube", scene_model.cube_sdf(), True), ("target", scene_model.target_sdf(), False)]
         instances = {}

@@ -29,6 +29,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 
 from models import robot as robot_model
+from models import scene as scene_model
 
 from .base import ArmCubeEnv, _zero_spatial_velocity
 from .grasp import PadForces, is_holding, touching
@@ -47,6 +48,20 @@ a limit cycle of ±0.4 mm at 2–8 cm/s (:attr:`drake_env.objects.ObjectSpec.dis
 RELEASE_OPEN_M = 0.04
 """Fingers open and clear: no pad force on the object, and each pad at least this far from the mid-plane (fully open
 is 0.045 m; a 4 cm-wide object then has 2 cm of air on each side)."""
+
+
+TABLE = "halfspace"
+"""The v1 table's collision geometry: the half-space under v0's table top (:func:`models.scene.table_halfspace_sdf`)
+instead of v0's 5 cm box. Choice, measured (300 plant steps at rest after settling, seed 0, one run, AMD EPYC): a
+compliant box on the rigid box's top is cut along the top face's two triangles as well as its own tetrahedra, 24
+contact faces for Stack's B where it lies across the diagonal, 16 on the half-space; a Stack-v1 plant step took
+429–450 µs on the box and 321–334 µs on the half-space, Pick-and-Lift-v1's 300–313 and 260–287 µs. Same contact
+model, same time step; the one difference is that nothing can fall off the table's edge."""
+
+
+class _DropHalfSpaceNote(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "half spaces are not currently supported for deformable" not in record.getMessage()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,6 +90,8 @@ class TaskEnv(ArmCubeEnv):
     objects: tuple[ObjectSpec, ...] = ()
     goals: tuple[GoalSpec, ...] = ()
     options: dict = {}
+    reset_options: tuple[str, ...] = ()
+    """Keys a task's ``reset(options=...)`` accepts (an unknown one is a one-line ``ValueError``)."""
     binding: Binding
 
     def __init__(self, action_mode="ee_delta", render_mode=None, physics=None, record=False, **options):
@@ -101,13 +118,41 @@ class TaskEnv(ArmCubeEnv):
         self._object_pos = [(n, L[f"{n}_pos"]) for n in names]
         self._prev_pos: dict = {}
         self._robot_slots = tuple(L[k] for k in ("joint_pos", "finger_pos", "joint_vel", "finger_vel"))
+        b = self.binding
+        if b.object not in self._specs or b.goal not in L:
+            raise ValueError(
+                f"{type(self).__name__}: binding ({b.object!r}, {b.goal!r}) must name an object ({', '.join(names)}) "
+                f"and a position slice ({', '.join(k for k in L if k.endswith('_pos'))})"
+            )
         self.pad_forces = PadForces(self.scene, {n: bodies[n] for n in names})
         self.com = {o.name: np.array(o.com) for o in self.objects}
         """Each object's CoM in its own frame this episode, m (observed as ``<name>_com``)."""
 
+    def _init_hot_path(self) -> None:
+        """v0's, then the IK on a plant of the robot alone: the scene's free objects cost forward kinematics and
+        Jacobian work in every IK iteration, more with every object a task adds, and never change the answer."""
+        super()._init_hot_path()
+        from pydrake.multibody.parsing import Parser
+        from pydrake.multibody.plant import MultibodyPlant
+
+        plant = MultibodyPlant(0.0)
+        robot = Parser(plant).AddModels(str(robot_model.robot_urdf_path()))[0]
+        plant.Finalize()
+        self._ik_plant = plant  # keeps it alive: the context and frames below refer to it
+        tcp = plant.GetFrameByName(robot_model.TCP_FRAME, robot)
+        self._ik = (plant, plant.CreateDefaultContext(), robot, tcp, plant.world_frame())
+
     def _make_scene(self, meshcat) -> Scene:
         models = [(o.name, o.sdf(), True) for o in self.objects] + [(g.name, g.sdf(), False) for g in self.goals]
-        return Scene(self.physics, rgb=self.render_mode == "rgb_array", meshcat=meshcat, models=models)
+        drake_log, quiet = logging.getLogger("drake"), _DropHalfSpaceNote()
+        drake_log.addFilter(quiet)  # Drake notes that half-spaces have no deformable contact (there is none here)
+        try:
+            table = scene_model.table_halfspace_sdf() if TABLE == "halfspace" else None
+            return Scene(
+                self.physics, rgb=self.render_mode == "rgb_array", meshcat=meshcat, models=models, table_sdf=table
+            )
+        finally:
+            drake_log.removeFilter(quiet)
 
     # ----------------------------------------------------------------- episode start
     def start_q(self, rng) -> np.ndarray:
@@ -216,7 +261,12 @@ class TaskEnv(ArmCubeEnv):
     # ----------------------------------------------------------------- gym API
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
-        self.initialize_episode(self.np_random, dict(options or {}))
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(self.reset_options))
+        if unknown:
+            valid = ", ".join(self.reset_options) or "none"
+            raise ValueError(f"{type(self).__name__}.reset: unknown option {unknown[0]!r}; valid: {valid}")
+        self.initialize_episode(self.np_random, options)
         obs = self._observe()
         return obs, self._info(self.evaluate(obs), {})
 

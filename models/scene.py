@@ -94,3 +94,33 @@ def target_sdf() -> str:
   </model>
 </sdf>
 """
+
+
+def table_halfspace_sdf() -> str:
+    """The v1 tasks' table: v0's box as its visual; as its collision the half-space z <= 0 (rigid hydroelastic, v0's
+    friction), whose top is v0's table top. Why: ``drake_env.task_env.TABLE``. The difference: nothing falls off the
+    table's edge (its top is 1.2 m square, the objects and the workspace lie well inside it)."""
+    x, y, z = TABLE_SIZE_M
+    cx, cy, cz = TABLE_CENTRE_M
+    return f"""<?xml version="1.0"?>
+<sdf version="1.9" xmlns:drake="http://drake.mit.edu">
+  <model name="table">
+    <static>true</static>
+    <link name="table">
+      <visual name="visual">
+        <pose>{cx} {cy} {cz} 0 0 0</pose>
+        <geometry><box><size>{x} {y} {z}</size></box></geometry>
+        <material><diffuse>0.55 0.42 0.3 1</diffuse></material>
+      </visual>
+      <collision name="collision">
+        <geometry><plane><normal>0 0 1</normal><size>{x} {y}</size></plane></geometry>
+        <drake:proximity_properties>
+          <drake:rigid_hydroelastic/>
+          <drake:mu_dynamic>{TABLE_MU}</drake:mu_dynamic>
+          <drake:mu_static>{TABLE_MU}</drake:mu_static>
+        </drake:proximity_properties>
+      </collision>
+    </link>
+  </model>
+</sdf>
+"""

@@ -71,6 +71,11 @@ def test_unknown_task_option_is_one_line():
     with pytest.raises(ValueError, match=r"unknown option 'colour'; valid: action_mode, render_mode") as exc:
         gym.make("drake_env/PickAndLift-v1", colour="blue")
     assert "\n" not in str(exc.value)
+    env = gym.make("drake_env/Stack-v1")
+    with pytest.raises(ValueError, match=r"reset: unknown option 'goal'; valid: none") as exc:
+        env.reset(seed=0, options={"goal": [0.3, 0.1, 0.0]})
+    assert "\n" not in str(exc.value)
+    env.close()
 
 
 @pytest.mark.parametrize(

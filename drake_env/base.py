@@ -340,6 +340,7 @@ class ArmCubeEnv(gym.Env):
 
     def close(self):
         scene, self.scene = self.scene, None
+        self._watched_bodies, self._ik = [], None  # containers of Drake handles (the loop below sees only bare ones)
         # Drop every Drake object this env holds (frames and ports keep the whole diagram alive).
         for name, value in list(vars(self).items()):
             if type(value).__module__.startswith("pydrake"):

@@ -290,6 +290,12 @@ class TaskEnv(ArmCubeEnv):
         reward, parts = self.compute_dense_reward(obs, evaluation)
         return obs, reward, bool(evaluation["is_success"]), False, self._info(evaluation, parts)
 
+    def close(self):
+        # Drake handles kept in containers: dropped before the base class frees the diagram (a Meshcat must die on
+        # the thread that made it, so nothing may keep the diagram alive past close).
+        self.pad_forces, self._object_slots, self._goal_slots, self._ik_plant = None, [], [], None
+        super().close()
+
     # ----------------------------------------------------------------- what a task file provides
     def initialize_episode(self, rng, options: dict) -> None:
         raise NotImplementedError

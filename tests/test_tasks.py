@@ -196,3 +196,31 @@ def test_a_new_task_is_one_class():
     obs, _ = wrapped.reset(seed=0)
     assert wrapped.observation_space.contains(obs)
     wrapped.close()
+
+
+@pytest.mark.parametrize("env_id", ["drake_env/PickAndLift-v0", "drake_env/Stack-v1"])
+def test_close_lets_the_diagram_go(env_id):
+    """After close, nothing the env holds keeps its Drake diagram alive (a Meshcat must die on its own thread)."""
+    import gc
+    import weakref
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    env.step(np.zeros(4, np.float32))
+    diagram = weakref.ref(env.unwrapped.scene.diagram)
+    env.close()
+    gc.collect()
+    assert diagram() is None
+
+
+def test_rgb_array_render_shows_a_v1_scene():
+    frames = {}
+    for env_id in ("drake_env/PickAndLift-v1", "drake_env/Stack-v1"):
+        env = gym.make(env_id, render_mode="rgb_array")
+        env.reset(seed=0)
+        frames[env_id] = env.render()
+        env.close()
+    frame = frames["drake_env/Stack-v1"]
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8 and frame.std() > 10
+    changed = np.abs(frame.astype(int) - frames["drake_env/PickAndLift-v1"]).max(axis=2) > 30
+    assert changed.sum() > 100  # the scenes differ where Stack's second cube is drawn

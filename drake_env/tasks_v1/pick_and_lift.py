@@ -45,7 +45,8 @@ class PickAndLiftV1(TaskEnv):
 
     ## Version History
     * v1: "grasped" means holding (force floor and direction on both pads, :mod:`drake_env.grasp`); the observation
-      adds ``cube_com``; built from the task layer (:mod:`drake_env.task_env`).
+      adds ``cube_com``; built from the task layer (:mod:`drake_env.task_env`), whose table collides as a half-space
+      under v0's table top (:data:`drake_env.task_env.TABLE`: same contact model and step, nothing falls off an edge).
     * v0: initial release (:class:`drake_env.tasks.PickAndLiftEnv`): any 1 N contact on both pads counted as a grasp.
     """
 

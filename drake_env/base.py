@@ -95,7 +95,7 @@ class ArmCubeEnv(gym.Env):
         self.render_mode = render_mode
         self.physics = physics or PhysicsConfig()
         meshcat = _start_meshcat(announce=render_mode == "human") if render_mode == "human" or record else None
-        self.scene = Scene(self.physics, rgb=render_mode == "rgb_array", meshcat=meshcat)
+        self.scene = self._make_scene(meshcat)
         self.observation_layout = dict(OBSERVATION_LAYOUT)
         self.observation_space = gym.spaces.Box(_OBS_LOW, _OBS_HIGH, dtype=np.float32)
         n = 4 if action_mode == "ee_delta" else 7
@@ -108,6 +108,10 @@ class ArmCubeEnv(gym.Env):
         self._home_q = self._solve_home()
         self._recording = False
         self._stepped = False
+
+    def _make_scene(self, meshcat) -> Scene:
+        """The Drake scene (v0: the robot, table, cube and target; a v1 task builds its own from its objects)."""
+        return Scene(self.physics, rgb=self.render_mode == "rgb_array", meshcat=meshcat)
 
     # ----------------------------------------------------------------- kinematics helpers
     def _solve_home(self) -> np.ndarray:
@@ -140,23 +144,26 @@ class ArmCubeEnv(gym.Env):
         self._x_robot_q = slice(int(iq[0]), int(iq[0]) + 8)
         self._x_robot_v = slice(nq + int(iv[0]), nq + int(iv[0]) + 8)
         self._contact_port = plant.get_contact_results_output_port()
-        self._cube_index = s.cube_body.index()
+        self._cube_index = s.cube_body.index() if s.cube_body is not None else None
+        self._watched_bodies = [s.cube_body] if s.cube_body is not None else []
+        """Bodies whose leaving :data:`CUBE_REGION` is a simulation failure."""
         self._finger_indices = [b.index() for b in s.finger_bodies]
+        self._ik = (plant, s.ik_context, s.robot, s.tcp_frame, self._world_frame)
+        """(plant, context, robot instance, tcp frame, world frame) the IK runs on (v0: the scene's plant)."""
 
     def _ik_step(self, q: np.ndarray, p_des: np.ndarray, max_step: float = 0.25) -> np.ndarray:
         """One damped least-squares step of the 6-joint arm toward (p_des, R_WTCP_DOWN); returns a new (6,)."""
-        s = self.scene
-        plant, ctx = s.plant, s.ik_context
+        plant, ctx, robot, tcp_frame, world = self._ik
         q8, err, dq = self._q8, self._ik_err, self._dq
         q8[:6] = q
-        plant.SetPositions(ctx, s.robot, q8)
-        X = s.tcp_frame.CalcPoseInWorld(ctx)
+        plant.SetPositions(ctx, robot, q8)
+        X = tcp_frame.CalcPoseInWorld(ctx)
         aa = (self._R_des @ X.rotation().inverse()).ToAngleAxis()
         np.multiply(aa.axis(), aa.angle(), out=err[:3])
         np.subtract(p_des, X.translation(), out=err[3:])
-        J = plant.CalcJacobianSpatialVelocity(
-            ctx, JacobianWrtVariable.kV, s.tcp_frame, self._p_TcpOrigin, self._world_frame, self._world_frame
-        )[:, :6]
+        J = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, tcp_frame, self._p_TcpOrigin, world, world)[
+            :, :6
+        ]
         np.matmul(J.T, np.linalg.solve(J @ J.T + self._ik_damping, err), out=dq)
         np.minimum(np.maximum(dq, -max_step, out=dq), max_step, out=dq)  # = np.clip, without its overhead
         q_next = q + dq
@@ -164,9 +171,9 @@ class ArmCubeEnv(gym.Env):
 
     def tcp_pose(self, q: np.ndarray) -> RigidTransform:
         """Drake's pose of the ``tcp`` frame for arm joints ``q`` (6,) (fingers at 0)."""
-        s = self.scene
-        s.plant.SetPositions(s.ik_context, s.robot, np.r_[q, 0.0, 0.0])
-        return s.tcp_frame.CalcPoseInWorld(s.ik_context)
+        plant, ctx, robot, tcp_frame, _ = self._ik
+        plant.SetPositions(ctx, robot, np.r_[q, 0.0, 0.0])
+        return tcp_frame.CalcPoseInWorld(ctx)
 
     # ----------------------------------------------------------------- state
     def _set_state(self, q_arm, fingers, cube_xyz, cube_yaw, target_xyz):
@@ -285,9 +292,10 @@ class ArmCubeEnv(gym.Env):
             return f"solver: {exc}"
         if not np.isfinite(s.plant.GetPositionsAndVelocities(s.plant_context)).all():
             return "non-finite state"
-        p = s.plant.EvalBodyPoseInWorld(s.plant_context, s.cube_body).translation()
-        if (p < CUBE_REGION[0]).any() or (p > CUBE_REGION[1]).any():
-            return "cube left the workspace"
+        for body in self._watched_bodies:
+            p = s.plant.EvalBodyPoseInWorld(s.plant_context, body).translation()
+            if (p < CUBE_REGION[0]).any() or (p > CUBE_REGION[1]).any():
+                return f"{body.name()} left the workspace"
         return None
 
     # ----------------------------------------------------------------- replays
@@ -332,6 +340,7 @@ class ArmCubeEnv(gym.Env):
 
     def close(self):
         scene, self.scene = self.scene, None
+        self._watched_bodies, self._ik = [], None  # containers of Drake handles (the loop below sees only bare ones)
         # Drop every Drake object this env holds (frames and ports keep the whole diagram alive).
         for name, value in list(vars(self).items()):
             if type(value).__module__.startswith("pydrake"):

@@ -1,0 +1,226 @@
+"""The v1 task layer: every v1 task passes Gymnasium's checker, is deterministic, documents itself, and refuses bad
+options and bad objects in one line."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import drake_env
+import drake_env.task_env
+from drake_env.objects import GoalSpec, ObjectSpec
+from models.observation import OBSERVATION_LAYOUT
+
+V1 = [task_id for task_id, _, _ in drake_env.TASKS if task_id.endswith("-v1")]
+
+
+@pytest.fixture(scope="module", params=V1)
+def env(request):
+    env = gym.make(request.param)
+    yield env
+    env.close()
+
+
+def test_check_env_passes_without_warnings(env):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, skip_render_check=True)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_seeded_rollouts_are_deterministic(env):
+    def rollout(seed):
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        out = [obs]
+        for _ in range(10):
+            obs, *_ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+            out.append(obs)
+        return np.stack(out)
+
+    np.testing.assert_array_equal(rollout(4), rollout(4))
+
+
+def test_layout_has_per_object_slices_and_docstring_sections(env):
+    base = env.unwrapped
+    layout = base.observation_layout
+    for spec in base.objects:
+        for part, n in (("pos", 3), ("quat", 4), ("vel", 3), ("angvel", 3), ("com", 3)):
+            sl = layout[f"{spec.name}_{part}"]
+            assert sl.stop - sl.start == n
+    assert max(s.stop for s in layout.values()) == env.observation_space.shape[0]
+    for section in ("## Rewards", "## Starting State", "## Episode End", "## Version History"):
+        assert section in type(base).__doc__
+
+
+def test_pick_and_lift_v1_starts_where_v0_does():
+    v0, v1 = gym.make("drake_env/PickAndLift-v0"), gym.make("drake_env/PickAndLift-v1")
+    layout = v1.unwrapped.observation_layout
+    assert {k: layout[k] for k in OBSERVATION_LAYOUT} == OBSERVATION_LAYOUT
+    for seed in (0, 5):
+        np.testing.assert_array_equal(v0.reset(seed=seed)[0], v1.reset(seed=seed)[0][:39])
+    v0.close()
+    v1.close()
+
+
+def test_unknown_task_option_is_one_line():
+    with pytest.raises(ValueError, match=r"unknown option 'colour'; valid: action_mode, render_mode") as exc:
+        gym.make("drake_env/PickAndLift-v1", colour="blue")
+    assert "\n" not in str(exc.value)
+    env = gym.make("drake_env/Stack-v1")
+    with pytest.raises(ValueError, match=r"reset: unknown option 'goal'; valid: none") as exc:
+        env.reset(seed=0, options={"goal": [0.3, 0.1, 0.0]})
+    assert "\n" not in str(exc.value)
+    env.close()
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(size=(0.04, 0.0, 0.04)), "size must be 3 positive extents"),
+        (dict(size=(0.04, -0.01, 0.04)), "size must be 3 positive extents"),
+        (dict(mass=0.0), "mass must be a positive number"),
+        (dict(mass=-1.0), "mass must be a positive number"),
+        (dict(shape="sphere"), "unknown shape 'sphere'; valid: box"),
+        (dict(com=(0.03, 0, 0)), "must lie inside the box"),
+        (dict(friction=0.0), "friction must be positive"),
+    ],
+)
+def test_bad_object_is_one_line(kwargs, match):
+    with pytest.raises(ValueError, match=match) as exc:
+        ObjectSpec("box", **kwargs)
+    assert "\n" not in str(exc.value)
+
+
+def test_bad_goal_is_one_line():
+    with pytest.raises(ValueError, match="radius must be positive"):
+        GoalSpec("goal", radius=0.0)
+
+
+def test_expert_solves_the_task_from_the_observation(env):
+    """The scripted expert (drake_env.scripted.Expert) on 10 seeds (the 100-seed rates are in the README)."""
+    from drake_env.scripted import Expert, run_episodes
+
+    results = run_episodes(env, Expert(env), 10, seed=1000)
+    assert sum(r["success"] for r in results) >= 9, results
+    assert all(r["return"] > 100 for r in results if r["success"])
+
+
+def test_off_centre_load_swings_when_grasped_at_its_centre():
+    """The task's point: grasped at the geometric centre the box swings out of level; at its CoM it stays level."""
+    from drake_env.scripted import Expert
+
+    env = gym.make("drake_env/OffCentreLift-v1")
+    max_tilt = {}
+    for grasp_at in ("centre", "com"):
+        expert, tilts = Expert(env, grasp_at=grasp_at), []
+        for seed in range(3):
+            obs, info = env.reset(seed=seed)
+            worst = 0.0
+            for _ in range(40):
+                obs, _, terminated, truncated, info = env.step(expert(obs))
+                if info["stage"] == 2:
+                    worst = max(worst, info["tilt_rad"])
+                if terminated or truncated:
+                    break
+            tilts.append(worst)
+        max_tilt[grasp_at] = tilts
+    env.close()
+    assert min(max_tilt["centre"]) > np.radians(20) and max(max_tilt["com"]) < np.radians(10), max_tilt
+
+
+def test_task_options_are_checked():
+    with pytest.raises(ValueError, match="unknown option 'com_limit'; valid: .*com_offset_m"):
+        gym.make("drake_env/OffCentreLift-v1", com_limit=0.05)
+    with pytest.raises(ValueError, match="com_offset_m must be"):
+        gym.make("drake_env/OffCentreLift-v1", com_offset_m=(0.05, 0.2))
+    env = gym.make("drake_env/OffCentreLift-v1", com_offset_m=(0.0, 0.0))
+    obs, _ = env.reset(seed=0)
+    assert not obs[env.unwrapped.observation_layout["box_com"]].any()
+    env.close()
+
+
+class _LiftTallV1(drake_env.task_env.TaskEnv):
+    """A task written here in one class, to show that a new task needs nothing else: lift a 3 × 3 × 6 cm block.
+
+    ## Rewards
+    ``-0.1 - d(tcp, block)`` until held, then ``1 - tanh(5 d(block, target))``; +110 on success.
+
+    ## Starting State
+    Block upright on the table, xy as Pick-and-Lift's cube, yaw ±30°; target 12–18 cm above the table.
+
+    ## Episode End
+    Success (held within 5 cm of the target) terminates; the time limit truncates.
+
+    ## Version History
+    * v1: a test fixture.
+    """
+
+    objects = (ObjectSpec("block", size=(0.03, 0.03, 0.06), mass=0.15, colour=(0.2, 0.7, 0.7, 1.0)),)
+    goals = (GoalSpec("target"),)
+    binding = drake_env.task_env.Binding("block", "target_pos")
+
+    def initialize_episode(self, rng, options):
+        xy = rng.uniform([0.20, -0.02], [0.32, 0.22])
+        target = np.r_[xy + rng.uniform(-0.05, 0.05, 2), rng.uniform(0.12, 0.18)]
+        self.start(self.start_q(rng), {"block": (np.r_[xy, 0.03], rng.uniform(-0.5, 0.5))}, {"target": target})
+
+    def evaluate(self, obs):
+        L = self.observation_layout
+        held = self.is_grasped("block")
+        d = drake_env.task_env.dist(obs, L["block_pos"], L["target_pos"])
+        return {"is_success": held and d < 0.05, "is_grasped": held, "stage": int(held), "d_m": d}
+
+    def compute_dense_reward(self, obs, ev):
+        tcp = drake_env.task_env.dist(obs, self.observation_layout["tcp_pos"], self.observation_layout["block_pos"])
+        r = 1.0 - np.tanh(5.0 * ev["d_m"]) if ev["is_grasped"] else -0.1 - tcp
+        return float(r) + (110.0 if ev["is_success"] else 0.0), {}
+
+
+def test_a_new_task_is_one_class():
+    """One class (above) and one registration line: scene, layout, heuristics and the expert follow."""
+    from drake_env.scripted import Expert, run_episodes
+    from heuristics import HeuristicObservation
+
+    gym.register("drake_env_test/LiftTall-v1", entry_point=_LiftTallV1, max_episode_steps=100)
+    env = gym.make("drake_env_test/LiftTall-v1")
+    layout = env.unwrapped.observation_layout
+    assert {"block_pos", "block_quat", "block_com", "target_pos"} <= set(layout)
+    results = run_episodes(env, Expert(env), 5, seed=0)
+    assert sum(r["success"] for r in results) >= 4, results
+    wrapped = HeuristicObservation(env, "all")
+    obs, _ = wrapped.reset(seed=0)
+    assert wrapped.observation_space.contains(obs)
+    wrapped.close()
+
+
+@pytest.mark.parametrize("env_id", ["drake_env/PickAndLift-v0", "drake_env/Stack-v1"])
+def test_close_lets_the_diagram_go(env_id):
+    """After close, nothing the env holds keeps its Drake diagram alive (a Meshcat must die on its own thread)."""
+    import gc
+    import weakref
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    env.step(np.zeros(4, np.float32))
+    diagram = weakref.ref(env.unwrapped.scene.diagram)
+    env.close()
+    gc.collect()
+    assert diagram() is None
+
+
+def test_rgb_array_render_shows_a_v1_scene():
+    frames = {}
+    for env_id in ("drake_env/PickAndLift-v1", "drake_env/Stack-v1"):
+        env = gym.make(env_id, render_mode="rgb_array")
+        env.reset(seed=0)
+        frames[env_id] = env.render()
+        env.close()
+    frame = frames["drake_env/Stack-v1"]
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8 and frame.std() > 10
+    changed = np.abs(frame.astype(int) - frames["drake_env/PickAndLift-v1"]).max(axis=2) > 30
+    assert changed.sum() > 100  # the scenes differ where Stack's second cube is drawn

@@ -26,7 +26,7 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=150)
     parser.add_argument("--precision", default="medium", help="torch.set_float32_matmul_precision value")
     args = parser.parse_args()
-    import ebeac.networks as nw
+    import ebeac.algos.networks as nw
 
     torch.set_num_threads(1)
     torch.set_float32_matmul_precision(args.precision)

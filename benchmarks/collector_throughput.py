@@ -4,9 +4,9 @@
 
 Each collector runs its own Pick-and-Lift env (default heuristics) and a copy of the policies (untrained, default
 sizes, one torch thread) and is asked for chunks of ``--chunk`` steps, with the actor weights sent along every
-chunk, as in training (``ebeac.collect.CollectorPool``). Baseline: the same collection in process
-(``ebeac.collect`` code, no pipe). The learner is idle here: this is collection's own scaling, the issue's "2 worker
-processes at least 1.7x one". JSON on the last line.
+chunk, as in training (``ebeac.rollout.collectors.CollectorPool``). Baseline: the same collection in
+process (``ebeac.rollout.collectors`` code, no pipe). The learner is idle here: this is collection's own scaling,
+the issue's "2 worker processes at least 1.7x one". JSON on the last line.
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ import time
 
 import torch
 
-from ebeac.agent import Agent
-from ebeac.collect import CollectorPool, _Collector, actor_weights
+from ebeac.algos.agent import Agent
 from ebeac.config import TrainConfig
+from ebeac.rollout.collectors import CollectorPool, _Collector
 
 
 def _config(algo: str) -> TrainConfig:
@@ -30,12 +30,12 @@ def _config(algo: str) -> TrainConfig:
 
 def in_process(config: TrainConfig, steps: int, chunk: int) -> float:
     collector = _Collector(config)
-    weights = actor_weights(collector.agent)
+    weights = collector.learner.acting_state()
     collector.reset(0)
     collector.collect(chunk, 0, weights)  # warm-up
     t0 = time.perf_counter()
     for _ in range(steps // chunk):
-        collector.collect(chunk, 0, actor_weights(collector.agent))
+        collector.collect(chunk, 0, collector.learner.acting_state())
     rate = (steps // chunk) * chunk / (time.perf_counter() - t0)
     collector.close()
     return rate
@@ -45,14 +45,14 @@ def pooled(config: TrainConfig, steps: int, chunk: int, n: int) -> float:
     pool = CollectorPool(config, n)
     try:
         learner = Agent(config, *pool_dims(config))  # the learner's side: whose weights are sent
-        weights = actor_weights(learner)
+        weights = learner.acting_state()
         pool.reset(list(range(n)))
         pool.send(chunk, 0, weights)
         pool.receive()  # warm-up
         rounds = max(1, steps // (chunk * n))
         t0 = time.perf_counter()
         for _ in range(rounds):
-            pool.send(chunk, 0, actor_weights(learner))
+            pool.send(chunk, 0, learner.acting_state())
             pool.receive()
         return rounds * chunk * n / (time.perf_counter() - t0)
     finally:
@@ -60,7 +60,7 @@ def pooled(config: TrainConfig, steps: int, chunk: int, n: int) -> float:
 
 
 def pool_dims(config: TrainConfig):
-    from ebeac.envs import make_env, obs_dims
+    from ebeac.rollout.envs import make_env, obs_dims
 
     env = make_env(config.env_id, config.effective_heuristics)
     ds, dz = obs_dims(env.observation_space)

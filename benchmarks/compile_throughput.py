@@ -32,11 +32,12 @@ MODES = ("eager", "modules", "update")
 
 
 def build(algo: str, mode: str, rows: int = 20_000):
-    from ebeac.agent import Agent
-    from ebeac.buffer import ReplayBuffer
-    from ebeac.config import TrainConfig, uses_heuristics
+    from ebeac.algos import registry
+    from ebeac.algos.agent import Agent
+    from ebeac.config import TrainConfig
+    from ebeac.rollout.buffer import ReplayBuffer
 
-    dz = HEURISTIC_DIM if uses_heuristics(algo) else 0
+    dz = HEURISTIC_DIM if registry.get(algo).needs_z else 0
     config = TrainConfig(algo=algo, heuristics="distance,alignment,grasp")
     buf = ReplayBuffer(rows, STATE_DIM, dz, ACTION_DIM, seed=0)
     buf.add(**_random_rows(rows, dz))

@@ -49,7 +49,7 @@ def _matmul(seconds: float) -> float:
 def _env(seconds: float) -> float:
     import numpy as np
 
-    from ebeac.envs import make_env
+    from ebeac.rollout.envs import make_env
 
     env = make_env("drake_env/PickAndLift-v0", "distance,alignment,grasp")
     env.reset(seed=0)

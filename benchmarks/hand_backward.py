@@ -29,11 +29,11 @@ import numpy as np
 import torch
 from learner_throughput import ACTION_DIM, BATCH, HEURISTIC_DIM, STATE_DIM, _random_rows
 
-from ebeac import losses
-from ebeac.agent import Agent
-from ebeac.buffer import ReplayBuffer
-from ebeac.config import TrainConfig, uses_heuristics
-from ebeac.networks import LOG_STD_MAX, LOG_STD_MIN, polyak_update, squashed_gaussian_log_prob
+from ebeac.algos import losses, registry
+from ebeac.algos.agent import Agent
+from ebeac.algos.networks import LOG_STD_MAX, LOG_STD_MIN, polyak_update, squashed_gaussian_log_prob
+from ebeac.config import TrainConfig
+from ebeac.rollout.buffer import ReplayBuffer
 
 
 def _forward(net, x, extra=None):
@@ -131,7 +131,7 @@ def main() -> None:
     torch.set_float32_matmul_precision(args.precision)
     out: dict = {"precision": args.precision, "threads": 1, "updates": args.updates, "rounds": args.rounds}
     for algo in args.algos.split(","):
-        dz = HEURISTIC_DIM if uses_heuristics(algo) else 0
+        dz = HEURISTIC_DIM if registry.get(algo).needs_z else 0
         config = TrainConfig(algo=algo, heuristics="distance,alignment,grasp", batch_size=BATCH)
         buf = ReplayBuffer(20_000, STATE_DIM, dz, ACTION_DIM, seed=0)
         buf.add(**_random_rows(20_000, dz))

@@ -56,11 +56,12 @@ def _random_rows(n: int, dz: int, seed: int = 0) -> dict[str, np.ndarray]:
 
 def ours(algo: str, rows: int, overrides: dict):
     """A ``steps(n)`` closure doing ``n`` of our gradient updates on a filled buffer."""
-    from ebeac.agent import Agent
-    from ebeac.buffer import ReplayBuffer
-    from ebeac.config import TrainConfig, uses_heuristics
+    from ebeac.algos import registry
+    from ebeac.algos.agent import Agent
+    from ebeac.config import TrainConfig
+    from ebeac.rollout.buffer import ReplayBuffer
 
-    dz = HEURISTIC_DIM if uses_heuristics(algo) else 0
+    dz = HEURISTIC_DIM if registry.get(algo).needs_z else 0
     config = TrainConfig(
         algo=algo, heuristics="distance,alignment,grasp", hidden=HIDDEN, depth=DEPTH, batch_size=BATCH, **overrides
     )

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from ebeac.config import TrainConfig
-from ebeac.train import Trainer
+from ebeac.run.trainer import Trainer
 
 CASES = [("sac", 0), ("ebeac", 0), ("ebeac", 2)]
 

@@ -45,7 +45,7 @@ def run_one(algo, seed, args, extra) -> dict:
     run_dir = Path(args.out) / f"{algo}-s{seed}"
     if run_dir.exists():
         shutil.rmtree(run_dir)
-    cmd = [sys.executable, "-m", "ebeac.cli", "--algo", algo, "--seed", str(seed), "--env", args.env]
+    cmd = [sys.executable, "-m", "ebeac.run.cli", "--algo", algo, "--seed", str(seed), "--env", args.env]
     cmd += ["--total-steps", str(args.max_steps), "--run-dir", str(run_dir), "--no-progress", *extra]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 60 * args.cap_minutes + 120  # start-up allowance; the cap itself is on wall_s

@@ -26,7 +26,7 @@ def one(
     algo: str, env: str, utd: float, mode: str, precision: str, warmup: int, steps: int, out: Path, threads: int = 1
 ) -> dict:
     from ebeac.config import TrainConfig
-    from ebeac.train import Trainer
+    from ebeac.run.trainer import Trainer
 
     config = TrainConfig(
         algo=algo, env_id=env, utd=utd, overlap=mode == "overlap", matmul_precision=precision, learning_starts=warmup,

@@ -1,6 +1,6 @@
 """Configuration dataclasses for the learners and the trainer (CleanRL style: one docstring per field).
 
-The command line (:mod:`ebeac.cli`) is generated from :class:`TrainConfig`; ``config.json`` in a run directory is
+The command line (:mod:`ebeac.run.cli`) is generated from :class:`TrainConfig`; ``config.json`` in a run directory is
 ``dataclasses.asdict`` of it, so a run can be reproduced from that file alone.
 """
 
@@ -12,22 +12,13 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-ALGOS: tuple[str, ...] = ("sac", "ebeac", "diayn", "ebeac-diayn")
-"""Valid values of :attr:`TrainConfig.algo`."""
+from ebeac.algos import registry
+
+ALGOS: tuple[str, ...] = registry.names()
+"""Valid values of :attr:`TrainConfig.algo` (the names in :mod:`ebeac.algos.registry`)."""
 
 MATMUL_PRECISIONS: tuple[str, ...] = ("highest", "high", "medium")
 """Valid values of :attr:`TrainConfig.matmul_precision` (those of ``torch.set_float32_matmul_precision``)."""
-
-DEFAULT_EPSILON: dict[str, float] = {"ebeac": 0.1, "ebeac-diayn": 0.2}
-"""Paper footnote 6: the best ε was 0.1 for EBE-AC and 0.2 for EBE-AC + DIAYN."""
-
-HEADLINE_POLICY: dict[str, str] = {"sac": "pi_s", "ebeac": "pi_s", "diayn": "pi_s", "ebeac-diayn": "pi_s"}
-"""The policy whose evaluation is the run's headline number (``eval_headline_*`` columns).
-
-Choice: fixed before any run. For EBE-AC it is π_s, the policy that collects 1 − ε of the data and is the
-"SAC part" of the method; π_z is always evaluated and logged next to it. With DIAYN the headline is the mean over
-all skills of that policy (no post-hoc choice of the best skill).
-"""
 
 PRESETS: dict[str, dict[str, Any]] = {
     "smoke": dict(
@@ -46,22 +37,12 @@ that reached 80% Pick-and-Lift success within 30 minutes here (half an update pe
 RESULTS.md)."""
 
 
-def uses_heuristics(algo: str) -> bool:
-    """Whether ``algo`` has a heuristic-conditioned policy π_z (and so needs z)."""
-    return algo in ("ebeac", "ebeac-diayn")
-
-
-def uses_skills(algo: str) -> bool:
-    """Whether ``algo`` has the DIAYN add-on."""
-    return algo in ("diayn", "ebeac-diayn")
-
-
 @dataclass
 class TrainConfig:
     """Everything needed to rerun a training run. Defaults are a full experiment."""
 
     algo: str = "ebeac"
-    """Learner: ``sac`` | ``ebeac`` | ``diayn`` (SAC + DIAYN add-on) | ``ebeac-diayn``."""
+    """Learner: ``sac`` | ``ebeac`` | ``diayn`` (SAC + DIAYN add-on) | ``ebeac-diayn`` (:mod:`ebeac.algos.registry`)."""
     env_id: str = "drake_env/PickAndLift-v0"
     """Gymnasium id. ``drake_env/...`` ids are registered by importing ``drake_env`` (done lazily)."""
     heuristics: str = "distance,alignment,grasp"
@@ -140,7 +121,7 @@ class TrainConfig:
     updates while log α decays."""
     normalize_obs: bool = True
     """Feed networks (x − mean) / std of s and z (running statistics of collected data, clipped to ±10).
-    Choice: the paper is silent; standard in robot RL (HER, SB3 VecNormalize). See ``Agent.update_obs_stats``."""
+    Choice: the paper is silent; standard in robot RL (HER, SB3 VecNormalize). See ``Agent.observe``."""
     target_entropy: float | None = None
     """SAC target entropy; None means −dim(A) (Haarnoja et al. 2018b)."""
 
@@ -155,7 +136,7 @@ class TrainConfig:
     """DIAYN: weight λ of the bonus log q(c|s') − log p(c) added to the env reward at sample time."""
 
     eval_every: int = 10_000
-    """Environment steps between evaluations (and checkpoints; a training segment, see ``ebeac.train``)."""
+    """Environment steps between evaluations (and checkpoints; a training segment, see ``ebeac.run.trainer``)."""
     eval_episodes: int = 10
     """Deterministic episodes per evaluated policy (per skill with DIAYN)."""
     eval_seed_offset: int = 10**6
@@ -179,12 +160,19 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         if self.epsilon is None:
-            self.epsilon = DEFAULT_EPSILON.get(self.algo, 0.0)
+            spec = registry.REGISTRY.get(self.algo)
+            self.epsilon = spec.default_epsilon if spec is not None else 0.0
+
+    @property
+    def spec(self) -> registry.AlgoSpec:
+        """The algorithm's :class:`~ebeac.algos.registry.AlgoSpec` (``ValueError`` for an unknown ``algo``)."""
+        return registry.get(self.algo)
 
     @property
     def effective_heuristics(self) -> str:
         """The heuristic set the learner actually uses: ``heuristics`` for EBE-AC algos, else ``""``."""
-        return self.heuristics if uses_heuristics(self.algo) else ""
+        spec = registry.REGISTRY.get(self.algo)
+        return self.heuristics if spec is not None and spec.needs_z else ""
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -208,17 +196,17 @@ class TrainConfig:
                 raise ValueError(f"{f.name} must be {what}, got {value!r}")
             if isinstance(value, float) and not math.isfinite(value):
                 raise ValueError(f"{f.name} must be a finite number, got {value!r}")
-        if self.algo not in ALGOS:
-            raise ValueError(f"unknown algo {self.algo!r}; valid: {', '.join(ALGOS)}")
+        spec = self.spec  # ValueError naming the valid ones
         assert self.epsilon is not None
         if not 0.0 <= self.epsilon <= 1.0:
             raise ValueError(f"epsilon must be in [0, 1], got {self.epsilon}")
-        if not uses_heuristics(self.algo) and self.epsilon != 0.0:
+        if not spec.needs_z and self.epsilon != 0.0:
+            with_z = ", ".join(n for n, s in registry.REGISTRY.items() if s.needs_z)
             raise ValueError(
-                f"epsilon applies to the EBE-AC algos only (ebeac, ebeac-diayn); {self.algo} has no π_z to mix in, "
+                f"epsilon applies to the EBE-AC algos only ({with_z}); {self.algo} has no π_z to mix in, "
                 f"got epsilon={self.epsilon}"
             )
-        if uses_heuristics(self.algo) and not self.heuristics.strip():
+        if spec.needs_z and not self.heuristics.strip():
             raise ValueError(f"algo {self.algo!r} needs a non-empty --heuristics set (e.g. distance,alignment,grasp)")
         positive = ("total_steps", "num_envs", "batch_size", "hidden", "depth", "eval_every", "buffer_size")
         for name in positive:
@@ -236,7 +224,7 @@ class TrainConfig:
             raise ValueError("eval_episodes, learning_starts and utd must be >= 0")
         if not 0.0 < self.tau <= 1.0 or not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"need 0 < tau <= 1 and 0 <= gamma <= 1, got tau={self.tau}, gamma={self.gamma}")
-        if uses_skills(self.algo) and self.skills < 1:
+        if spec.needs_skills and self.skills < 1:
             raise ValueError(f"skills must be >= 1 for {self.algo}, got {self.skills}")
         if self.matmul_precision not in MATMUL_PRECISIONS:
             raise ValueError(

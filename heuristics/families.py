@@ -3,7 +3,7 @@
 Each family is a pure function ``fn(kin, obs, scratch=None, out=None)`` of the observation (paper
 Sec. 4.1.2: z = f(s)): it reads joint and finger positions, the cube pose and the target, and
 recomputes the TCP pose with Pinocchio; it never sees the simulator. ``scratch`` (a
-:class:`~heuristics.registry.Scratch` already loaded with this ``obs``) and ``out`` (a float32 ``(dim,)``
+:class:`~heuristics.base.Scratch` already loaded with this ``obs``) and ``out`` (a float32 ``(dim,)``
 to write into) are speed-ups a :class:`~heuristics.registry.HeuristicSet` passes; standalone calls omit them.
 
 Frames: W world (robot base, z up, table top z = 0), T the ``tcp`` frame (+z approach axis out of the
@@ -23,8 +23,8 @@ import numpy as np
 from models import robot as robot_model
 from models.scene import CUBE_COM_C
 
+from .base import CUBE_HALF_M, Heuristic, Scratch
 from .kinematics import Kinematics, chain_offsets, load_model
-from .registry import CUBE_HALF_M, Heuristic, Scratch
 
 DIFF_M = 4.1
 """Bound of a coordinate difference of two observed points, m (positions are clipped to +-2 m; COM margin)."""
@@ -335,6 +335,6 @@ def _build() -> dict[str, Heuristic]:
 
 
 REGISTRY: dict[str, Heuristic] = _build()
-"""Name -> :class:`~heuristics.registry.Heuristic`, in canonical order (the order of ``"all"``)."""
+"""Name -> :class:`~heuristics.base.Heuristic`, in canonical order (the order of ``"all"``)."""
 
 __all__ = ["REGISTRY", "WAYPOINTS", "grasp_signals", "plan_phase", "waypoint", "wrap_quarter_turn"]

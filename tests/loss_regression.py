@@ -1,6 +1,6 @@
 """Fixed-seed regression of the learners' first 200 updates: record once, compare after every speed change.
 
-Evidence that an optimisation of :meth:`ebeac.agent.Agent.update` left the maths alone: every diagnostic it
+Evidence that an optimisation of :meth:`ebeac.algos.agent.Agent.update` left the maths alone: every diagnostic it
 returns (critic, actor, temperature and discriminator losses, Q means, entropies, temperatures) for the first
 ``UPDATES`` gradient steps of ``sac``, ``ebeac``, ``diayn`` and ``ebeac-diayn``, from a fixed seed, on a replay
 buffer of fixed random data with Pick-and-Lift's sizes (s: 39, z: 15 for ``distance,alignment,grasp``, a: 4), at the
@@ -42,7 +42,7 @@ SEED = 0
 
 def synthetic_buffer(heuristic_dim: int):
     """A replay buffer of ``BUFFER_ROWS`` fixed random rows (10% terminal, m and skill uniform)."""
-    from ebeac.buffer import ReplayBuffer
+    from ebeac.rollout.buffer import ReplayBuffer
 
     n, ds, da, k = BUFFER_ROWS, SIZES["state_dim"], SIZES["action_dim"], SIZES["skills"]
     rng = np.random.default_rng(SEED)
@@ -66,10 +66,11 @@ def run_updates(
 ) -> dict[str, list[float]]:
     """Diagnostics of the first ``updates`` gradient steps of ``algo`` with networks and batches in ``dtype``:
     ``{key: [value per update]}``."""
-    from ebeac.agent import Agent
-    from ebeac.config import TrainConfig, uses_heuristics
+    from ebeac.algos import registry
+    from ebeac.algos.agent import Agent
+    from ebeac.config import TrainConfig
 
-    dz = SIZES["heuristic_dim"] if uses_heuristics(algo) else 0
+    dz = SIZES["heuristic_dim"] if registry.get(algo).needs_z else 0
     config = TrainConfig(
         algo=algo,
         heuristics="distance,alignment,grasp",

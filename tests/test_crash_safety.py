@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 import torch
 
-from ebeac import cli, runio, sweep, train
+from ebeac import checkpoint, files
 from ebeac.config import TrainConfig
-from ebeac.runio import read_metrics
-from ebeac.sweep import main as sweep_main
+from ebeac.files import read_metrics
+from ebeac.run import cli, rundir, sweep, sweep_cli, sweep_grid
+from ebeac.run.sweep_cli import main as sweep_main
+from ebeac.run.trainer import Trainer
 
 WALL_CLOCK = {"wall_s", "env_steps_per_s", "updates_per_s"}
 TINY = [
@@ -68,7 +70,7 @@ def test_resume_rebuilds_metrics_csv_from_the_checkpoint(whole, tmp_path, damage
 def test_a_kill_between_the_two_checkpoint_files_loses_nothing(whole, tmp_path, monkeypatch):
     """agent.pt is written before state.pt: killed between them at step 180, the run resumes from 120 and ends as the
     uninterrupted one, agent.pt included; a resume with nothing left to do rewrites a stale agent.pt."""
-    save, calls = runio.save_checkpoint, []
+    save, calls = checkpoint.save_checkpoint, []
 
     class Killed(BaseException):
         """Stands in for kill -9: nothing after it runs (not KeyboardInterrupt, which ebeac-train handles)."""
@@ -79,11 +81,11 @@ def test_a_kill_between_the_two_checkpoint_files_loses_nothing(whole, tmp_path, 
             raise Killed("killed")
         save(path, payload)
 
-    monkeypatch.setattr(runio, "save_checkpoint", killed_at_180)
+    monkeypatch.setattr(checkpoint, "save_checkpoint", killed_at_180)
     with pytest.raises(Killed):
         _train(tmp_path, "part", "--total-steps", "240")
     assert calls[-2:] == [("agent.pt", 180), ("state.pt", 180)]
-    monkeypatch.setattr(runio, "save_checkpoint", save)
+    monkeypatch.setattr(checkpoint, "save_checkpoint", save)
     part = str(tmp_path / "part")
     state = torch.load(f"{part}/checkpoints/state.pt", weights_only=True)
     agent = torch.load(f"{part}/checkpoints/agent.pt", weights_only=True)
@@ -95,10 +97,10 @@ def test_a_kill_between_the_two_checkpoint_files_loses_nothing(whole, tmp_path, 
         assert torch.equal(value, whole_agent[key]), key
 
     # A stale agent.pt (from 120 steps) beside a finished state.pt: resuming rewrites it and reports the last row.
-    runio.save_checkpoint(
+    checkpoint.save_checkpoint(
         f := tmp_path / "part" / "checkpoints" / "agent.pt", {**agent, "meta": {**agent["meta"], "env_steps": 120}}
     )
-    row = train.Trainer.resume(part, overrides={"progress": False}).train()
+    row = Trainer.resume(part, overrides={"progress": False}).train()
     assert row["env_steps"] == 240 and row["eval_headline_success"] == float(_rows(whole)[-1]["eval_headline_success"])
     assert torch.load(f, weights_only=True)["meta"]["env_steps"] == 240
 
@@ -108,7 +110,7 @@ def test_resume_refuses_an_edited_config_and_rebuilds_a_lost_one(fake_heuristics
     assert rc == 0
     config_path = f"{run_dir}/config.json"
     original = json.loads(open(config_path).read())
-    runio.write_json(tmp_path / "run" / "config.json", {**original, "gamma": 0.5, "batch_size": 64})
+    files.write_json(tmp_path / "run" / "config.json", {**original, "gamma": 0.5, "batch_size": 64})
     capsys.readouterr()
     assert cli.main(["--resume", run_dir, "--total-steps", "120"]) == 2
     err = _error_line(capsys)
@@ -124,7 +126,7 @@ def test_resume_refuses_an_edited_config_and_rebuilds_a_lost_one(fake_heuristics
 
 
 def test_a_run_directory_in_use_is_refused_and_default_names_never_collide(fake_heuristics, tmp_path, capsys):
-    lock = train.RunDirLock(tmp_path / "busy")
+    lock = rundir.RunDirLock(tmp_path / "busy")
     try:
         rc, _ = _train(tmp_path, "busy", "--total-steps", "60")
         assert rc == 2 and "in use by another training process" in _error_line(capsys)
@@ -133,8 +135,8 @@ def test_a_run_directory_in_use_is_refused_and_default_names_never_collide(fake_
     assert _train(tmp_path, "busy", "--total-steps", "60")[0] == 0  # released: free again
     os.chdir(tmp_path)
     config = dict(algo="sac", env_id="ebeac_test/Count-v0", total_steps=60, progress=False, tensorboard=False)
-    first = train.Trainer(TrainConfig(**config))
-    second = train.Trainer(TrainConfig(**config))  # the same second: a "-2" folder, not the first one's
+    first = Trainer(TrainConfig(**config))
+    second = Trainer(TrainConfig(**config))  # the same second: a "-2" folder, not the first one's
     try:
         assert first.run_dir != second.run_dir and second.run_dir.name.startswith(first.run_dir.name)
     finally:
@@ -153,7 +155,7 @@ def _sweep_args(sweep_dir, *extra):
 def test_a_sweep_refuses_other_settings_for_its_trials_and_runs_on_to_a_longer_budget(tmp_path, capsys):
     sweep_dir = tmp_path / "s"
     name = "sac-s0"
-    record = sweep.run_trial(sweep.grid(sweep.build_spec(_parse(_sweep_args(sweep_dir))))[0][1].to_dict(), 1)
+    record = sweep.run_trial(sweep_grid.grid(sweep_cli.build_spec(_parse(_sweep_args(sweep_dir))))[0][1].to_dict(), 1)
     assert record["status"] == "finished" and record["final"]["env_steps"] == 120
     capsys.readouterr()
     assert sweep_main([*_sweep_args(sweep_dir, "--set", "gamma=0.5"), "--dry-run"]) == 2
@@ -167,22 +169,23 @@ def test_a_sweep_refuses_other_settings_for_its_trials_and_runs_on_to_a_longer_b
     assert f"{name}" in (out := capsys.readouterr().out) and "finished (runs on to total_steps=240)" in out
     assert not (sweep_dir / "sweep.json").exists()  # a dry run writes nothing
     # A longer budget: the finished trial goes on from its checkpoint (run here without Ray, as a worker would).
-    spec = sweep.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=240")))
-    (trial,) = sweep.grid(spec)
-    assert sweep.check_existing(*trial) == "longer"
+    spec = sweep_cli.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=240")))
+    (trial,) = sweep_grid.grid(spec)
+    assert sweep_grid.check_existing(*trial) == "longer"
     assert sweep.run_trial(trial[1].to_dict(), 1)["final"]["env_steps"] == 240
     assert [int(r["env_steps"]) for r in read_metrics(sweep_dir / name / "metrics.csv")] == [60, 120, 180, 240]
 
 
 def _parse(argv):
-    return sweep.build_parser().parse_args(argv)
+    return sweep_cli.build_parser().parse_args(argv)
 
 
 def test_a_sweep_keeps_checkpoints_it_cannot_read(tmp_path, monkeypatch):
     """A machine error reading a checkpoint fails the trial and keeps its files; a corrupt checkpoint is moved to
     .discarded/ (reports skip it) and the trial starts again."""
     sweep_dir = tmp_path / "s"
-    cfg = sweep.grid(sweep.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=60"))))[0][1].to_dict()
+    spec = sweep_cli.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=60")))
+    cfg = sweep_grid.grid(spec)[0][1].to_dict()
     assert sweep.run_trial(cfg, 1)["status"] == "finished"
     cfg["total_steps"] = 120
     state = sweep_dir / "sac-s0" / "checkpoints" / "state.pt"
@@ -200,7 +203,7 @@ def test_a_sweep_keeps_checkpoints_it_cannot_read(tmp_path, monkeypatch):
     assert sweep.run_trial(cfg, 1)["status"] == "finished"
     (discarded,) = (sweep_dir / ".discarded").iterdir()
     assert discarded.name.startswith("sac-s0-") and (discarded / "metrics.csv").is_file()
-    from ebeac.report import find_runs
+    from ebeac.analysis.runs import find_runs
 
     assert find_runs([sweep_dir]) == [sweep_dir / "sac-s0"]
 
@@ -241,7 +244,7 @@ def test_heuristic_sets_are_canonical_in_trial_names(tmp_path, capsys):
 
 def test_a_resumed_run_logs_every_training_episode_once(whole, tmp_path):
     """TensorBoard events past the checkpoint are purged on resume, the episode ending at its step is kept."""
-    from ebeac.report import training_returns
+    from ebeac.analysis.runs import training_returns
 
     rc, part = _train(tmp_path, "part", "--total-steps", "180")
     assert rc == 0
@@ -252,8 +255,9 @@ def test_a_resumed_run_logs_every_training_episode_once(whole, tmp_path):
 
 
 def test_p_values_decide_unrounded_and_the_monte_carlo_one_is_never_zero():
-    from ebeac.report import PValue, _verdict
-    from ebeac.stats import permutation_p_value
+    from ebeac.analysis.compare import PValue
+    from ebeac.analysis.paper import _verdict
+    from ebeac.analysis.stats import permutation_p_value
 
     a, b = [0.2, 0.4, 0.5, 0.6], [0.0, 0.1, 0.1, 0.1, 0.2, 0.2, 0.3, 0.5, 0.5]
     p = permutation_p_value(a, b)
@@ -269,7 +273,7 @@ def test_p_values_decide_unrounded_and_the_monte_carlo_one_is_never_zero():
 def test_a_report_refuses_a_run_given_twice(tmp_path, capsys):
     import shutil
 
-    from ebeac.report import report_main
+    from ebeac.analysis.cli import report_main
 
     for seed in (0, 1):
         d = tmp_path / "a" / f"sac-s{seed}"
@@ -291,40 +295,42 @@ def test_a_continuation_killed_on_the_way_is_not_finished(tmp_path, monkeypatch)
     """Continuing a finished trial to a larger total: killed after one more checkpoint, the trial is "running"
     (not "finished") and the next run finishes it; a run continued by hand (ebeac-train --resume) likewise."""
     sweep_dir = tmp_path / "s"
-    cfg = sweep.grid(sweep.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=60"))))[0][1].to_dict()
+    spec = sweep_cli.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=60")))
+    cfg = sweep_grid.grid(spec)[0][1].to_dict()
     trial = sweep_dir / "sac-s0"
-    assert sweep.run_trial(cfg, 1)["status"] == "finished" and sweep.trial_status(trial) == "finished"
-    save = runio.save_checkpoint
+    assert sweep.run_trial(cfg, 1)["status"] == "finished" and sweep_grid.trial_status(trial) == "finished"
+    save = checkpoint.save_checkpoint
 
     def killed_at_180(path, payload):
         if payload["meta"]["env_steps"] == 180:
             raise KeyboardInterrupt("killed")
         save(path, payload)
 
-    monkeypatch.setattr(runio, "save_checkpoint", killed_at_180)
+    monkeypatch.setattr(checkpoint, "save_checkpoint", killed_at_180)
     with pytest.raises(KeyboardInterrupt):
         sweep.run_trial({**cfg, "total_steps": 240, "tensorboard": True}, 1)
-    monkeypatch.setattr(runio, "save_checkpoint", save)
-    assert sweep.trial_status(trial) == "running"
+    monkeypatch.setattr(checkpoint, "save_checkpoint", save)
+    assert sweep_grid.trial_status(trial) == "running"
     with pytest.raises(ValueError, match=r"\(run to 180\), the sweep asks 60"):  # not below what it has run
-        sweep.check_existing("sac-s0", TrainConfig.from_dict(cfg))
+        sweep_grid.check_existing("sac-s0", TrainConfig.from_dict(cfg))
     assert json.loads((trial / "config.json").read_text())["tensorboard"] is True  # the grid's, on resume too
     record = sweep.run_trial({**cfg, "total_steps": 240, "tensorboard": True}, 1)
     assert record["status"] == "finished" and record["final"]["env_steps"] == 240
     assert [int(r["env_steps"]) for r in read_metrics(trial / "metrics.csv")] == [60, 120, 180, 240]
     config = json.loads((trial / "config.json").read_text())  # by hand: a larger total not yet reached
-    runio.write_json(trial / "config.json", {**config, "total_steps": 300})
-    assert sweep.trial_status(trial) == "partial"
-    runio.write_json(trial / "trial.json", {"status": "finished", "final": {"env_steps": 60}})
-    runio.write_json(trial / "config.json", {**config, "total_steps": 240})  # by hand, to its end: finished
-    assert sweep.trial_status(trial) == "finished"
+    files.write_json(trial / "config.json", {**config, "total_steps": 300})
+    assert sweep_grid.trial_status(trial) == "partial"
+    files.write_json(trial / "trial.json", {"status": "finished", "final": {"env_steps": 60}})
+    files.write_json(trial / "config.json", {**config, "total_steps": 240})  # by hand, to its end: finished
+    assert sweep_grid.trial_status(trial) == "finished"
 
 
 def test_a_sweep_leaves_a_trial_in_training_alone(tmp_path):
     sweep_dir = tmp_path / "s"
-    cfg = sweep.grid(sweep.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=60"))))[0][1].to_dict()
+    spec = sweep_cli.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=60")))
+    cfg = sweep_grid.grid(spec)[0][1].to_dict()
     trial = sweep_dir / "sac-s0"
-    lock = train.RunDirLock(trial)  # as another process training it (before its first checkpoint) would
+    lock = rundir.RunDirLock(trial)  # as another process training it (before its first checkpoint) would
     (trial / "metrics.csv").write_text("env_steps\n")
     try:
         record = sweep.run_trial(cfg, 1)
@@ -340,9 +346,9 @@ def test_the_run_lock_is_released_on_errors_and_garbage_collection_and_not_inher
 
     run_dir = tmp_path / "run"
     with pytest.raises(Exception, match="FrozenLake"):  # fails after taking the lock (a Discrete observation)
-        train.Trainer(TrainConfig(algo="sac", env_id="FrozenLake-v1", run_dir=str(run_dir), progress=False))
+        Trainer(TrainConfig(algo="sac", env_id="FrozenLake-v1", run_dir=str(run_dir), progress=False))
     assert _train(tmp_path, "run", "--total-steps", "60")[0] == 0  # the folder is free again
-    trainer = train.Trainer.resume(run_dir, overrides={"progress": False})
+    trainer = Trainer.resume(run_dir, overrides={"progress": False})
     fd = trainer.lock.fd
     pid = os.fork()
     if pid == 0:  # a forked child (a collector) must not hold the lock: its copy is closed at once
@@ -365,4 +371,4 @@ def test_the_run_lock_is_released_on_errors_and_garbage_collection_and_not_inher
     assert os.waitpid(pid, 0)[1] == 0
     del trainer
     gc.collect()
-    train.Trainer.resume(run_dir, overrides={"progress": False}).close()  # not refused: collected, released
+    Trainer.resume(run_dir, overrides={"progress": False}).close()  # not refused: collected, released

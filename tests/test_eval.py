@@ -14,8 +14,8 @@ import drake_env  # noqa: F401
 import heuristics
 from ebeac import load_agent
 from ebeac.config import TrainConfig
-from ebeac.evaluate import main as eval_main
-from ebeac.train import Trainer
+from ebeac.eval.cli import main as eval_main
+from ebeac.run.trainer import Trainer
 from tests.browser import screenshot
 from tests.hardware import bf16_matmul_hardware, cpu_name
 from tests.test_replay import scene_pixels
@@ -116,7 +116,7 @@ def test_q_value_is_the_min_of_the_policys_twin_critics(run_dir):
 
 
 class _ConstantPolicy:
-    """Stands in for ebeac.policy.Policy: one policy, every Q is ``q``."""
+    """Stands in for ebeac.eval.policy.Policy: one policy, every Q is ``q``."""
 
     policies, skills = ("pi_s",), 0
 
@@ -148,7 +148,7 @@ def test_q_check_returns_are_the_closed_form_geometric_sums():
     H steps per episode are compared; discounted_returns equals the plain double sum; DIAYN agents are refused."""
     from gymnasium.wrappers import TimeLimit
 
-    from ebeac.evaluate import discounted_returns, q_check, q_check_steps
+    from ebeac.eval.qcheck import discounted_returns, q_check, q_check_steps
 
     gamma, horizon, q = 0.9, 7, 3.0
     steps = q_check_steps(gamma, horizon)
@@ -186,8 +186,9 @@ def test_evaluation_under_the_runs_numerics_reproduces_its_own_final_evaluation(
 
     import torch
 
-    from ebeac.envs import make_env
-    from ebeac.evaluate import evaluate_policy, run_numerics
+    from ebeac.eval.evaluate import evaluate_policy
+    from ebeac.rollout.envs import make_env
+    from ebeac.torch_setup import run_numerics
 
     run = tmp_path / "run"
     # default widths, so that bf16 matmuls are in play

@@ -22,7 +22,7 @@ import pytest
 import torch
 
 from ebeac.interrupt import Interrupted
-from ebeac.train import Trainer
+from ebeac.run.trainer import Trainer
 
 MODES = {"sequential": {}, "overlap": {"overlap": True}, "collectors": {"collectors": 1, "collect_chunk": 10}}
 
@@ -99,7 +99,7 @@ def test_a_signal_mid_segment_checkpoints_that_step_and_the_resume_goes_on_from_
 
 
 def test_a_signal_during_an_evaluation_stops_at_its_checkpoint(fake_heuristics, tiny, monkeypatch):
-    import ebeac.train as train_module
+    import ebeac.run.evaluation as train_module
 
     original = train_module.evaluate_policy
 
@@ -128,11 +128,14 @@ def test_a_second_signal_stops_at_once_and_the_last_checkpoint_stays(fake_heuris
     assert Trainer.resume(cfg.run_dir).train()["env_steps"] == 200
 
 
+_TRAIN = [sys.executable, "-c", "import sys; from ebeac.run.cli import main; sys.exit(main())"]
+
+
 def _cli(run_dir, *extra):
     args = ["--algo", "sac", "--env", "Pendulum-v1", "--total-steps", "1200", "--eval-every", "600"]
     args += ["--learning-starts", "100", "--hidden", "16", "--batch-size", "16", "--eval-episodes", "1"]
     args += ["--no-progress", "--no-tensorboard", "--run-dir", str(run_dir), *extra]
-    return [sys.executable, "-c", "import sys; from ebeac.cli import main; sys.exit(main())", *args]
+    return [*_TRAIN, *args]
 
 
 @pytest.mark.parametrize("signum,seed", [(signal.SIGINT, 0), (signal.SIGTERM, 1)])
@@ -156,7 +159,7 @@ def test_ebeac_train_interrupted_at_a_random_moment_says_how_to_resume(tmp_path,
     n = int(last.split("env_steps=")[1].split(";")[0])
     assert 0 < n <= 1200 and _state(run_dir)["meta"]["env_steps"] == n
     done = subprocess.run(
-        [sys.executable, "-c", "import sys; from ebeac.cli import main; sys.exit(main())", "--resume", str(run_dir)],
+        [*_TRAIN, "--resume", str(run_dir)],
         capture_output=True,
         text=True,
         timeout=180,

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from ebeac.buffer import ReplayBuffer
-from ebeac.cli import field_docs
 from ebeac.config import TrainConfig
-from ebeac.envs import EnvSpecError, make_env, parse_heuristics
-from ebeac.policy import load_agent
-from ebeac.runio import read_metrics
-from ebeac.train import Trainer
+from ebeac.eval.policy import load_agent
+from ebeac.files import read_metrics
+from ebeac.rollout.buffer import ReplayBuffer
+from ebeac.rollout.envs import EnvSpecError, make_env, parse_heuristics
+from ebeac.run.cli import field_docs
+from ebeac.run.trainer import Trainer
 
 
 def _fill(buf: ReplayBuffer, n: int, start: int = 0) -> None:
@@ -180,7 +180,7 @@ def test_load_agent_acts_on_single_and_batched_obs(fake_heuristics, tiny, algo):
 
 
 def test_evaluation_is_reproducible(tiny):
-    from ebeac.evaluate import evaluate_policy
+    from ebeac.eval.evaluate import evaluate_policy
 
     cfg = tiny(algo="sac", total_steps=100)
     Trainer(cfg).train()

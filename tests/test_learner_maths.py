@@ -10,11 +10,11 @@ import torch
 from numpy.testing import assert_allclose
 from torch import distributions as D
 
-from ebeac import losses
-from ebeac.agent import Agent
-from ebeac.buffer import Batch
+from ebeac.algos import losses
+from ebeac.algos.agent import Agent
+from ebeac.algos.networks import Actor, TwinQ, polyak_update, squashed_gaussian_log_prob
 from ebeac.config import TrainConfig
-from ebeac.networks import Actor, TwinQ, polyak_update, squashed_gaussian_log_prob
+from ebeac.rollout.buffer import Batch
 from tests.hardware import bf16_matmul_hardware, cpu_name
 
 
@@ -270,7 +270,7 @@ def test_medium_matmul_precision_stays_near_the_recording():
 
 def test_stacked_members_equal_the_one_network_modules():
     """Agent's stacked actor/critic members compute what the Actor/TwinQ they were initialised from compute."""
-    from ebeac.networks import StackedActor, StackedMLP
+    from ebeac.algos.networks import StackedActor, StackedMLP
 
     torch.manual_seed(0)
     ds, dz, a_dim = 3, 2, 2
@@ -322,8 +322,8 @@ def test_pi_s_and_q_s_never_see_z():
 
 
 def test_running_observation_statistics_match_numpy_over_all_batches():
-    """Agent.update_obs_stats (parallel Welford in batches) equals numpy's mean/std of all the data at once."""
-    from ebeac.agent import Agent
+    """Agent.observe (parallel Welford in batches) equals numpy's mean/std of all the data at once."""
+    from ebeac.algos.agent import Agent
     from ebeac.config import TrainConfig
 
     rng = np.random.default_rng(0)
@@ -333,7 +333,7 @@ def test_running_observation_statistics_match_numpy_over_all_batches():
     for n in (1, 5, 17, 3):
         s = rng.normal(2.0, 3.0, size=(n, 3)).astype(np.float32)
         z = rng.uniform(-1, 4, size=(n, 2)).astype(np.float32)
-        agent.update_obs_stats(s, z)
+        agent.observe(s, z)
         s_all.append(s)
         z_all.append(z)
     x = np.concatenate([np.concatenate(s_all), np.concatenate(z_all)], axis=1).astype(np.float64)

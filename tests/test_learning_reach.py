@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from ebeac.config import TrainConfig
-from ebeac.train import Trainer
+from ebeac.run.trainer import Trainer
 
 
 @pytest.mark.slow

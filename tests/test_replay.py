@@ -63,7 +63,7 @@ def test_a_closed_recording_env_survives_garbage_collection_on_another_thread():
 
     script = (
         "import gc, threading\n"
-        "from ebeac.envs import make_env\n"
+        "from ebeac.rollout.envs import make_env\n"
         "env = make_env('drake_env/PickAndLift-v0', 'distance', record=True)\n"
         "env.reset(seed=0)\n"
         "env.close()\n"
@@ -97,8 +97,8 @@ def test_meshcat_says_listening_once_and_listens_on_loopback_only(tmp_path, capl
     import logging
 
     from drake_env import base
-    from ebeac.envs import make_env
-    from ebeac.recording import record_episode
+    from ebeac.eval.recording import record_episode
+    from ebeac.rollout.envs import make_env
 
     monkeypatch.setattr(base, "_meshcat_announced", False)  # as in a fresh process
     caplog.set_level(logging.INFO, logger="drake")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import warnings
 
-from ebeac.report import plot_main, report_main
+from ebeac.analysis.cli import plot_main, report_main
 
 
 def _run(root, name, algo="sac", total_steps=3000):

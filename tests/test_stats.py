@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.testing import assert_allclose
 
-from ebeac.stats import bootstrap_ci, iqm
+from ebeac.analysis.stats import bootstrap_ci, iqm
 
 
 def test_iqm_is_the_mean_of_the_middle_half():
@@ -54,7 +54,7 @@ def test_bootstrap_ci_covers_the_true_mean_about_95_percent_of_the_time():
 def test_probability_of_improvement_is_the_normalised_mann_whitney_u():
     from scipy.stats import mannwhitneyu
 
-    from ebeac.stats import probability_of_improvement
+    from ebeac.analysis.stats import probability_of_improvement
 
     rng = np.random.default_rng(3)
     x, y = rng.normal(0.5, 1.0, 7), np.round(rng.normal(0.0, 1.0, 5), 1)
@@ -67,7 +67,7 @@ def test_probability_of_improvement_is_the_normalised_mann_whitney_u():
 def test_permutation_p_value_matches_scipys_exact_mann_whitney_test():
     from scipy.stats import mannwhitneyu
 
-    from ebeac.stats import permutation_p_value
+    from ebeac.analysis.stats import permutation_p_value
 
     rng = np.random.default_rng(4)
     for nx, ny, shift in ((3, 3, 5.0), (4, 5, 0.7), (6, 6, 0.0)):
@@ -82,7 +82,7 @@ def test_permutation_p_value_matches_scipys_exact_mann_whitney_test():
 
 
 def test_two_sample_bootstrap_ci_of_a_mean_difference_matches_the_normal_interval():
-    from ebeac.stats import two_sample_bootstrap_ci
+    from ebeac.analysis.stats import two_sample_bootstrap_ci
 
     rng = np.random.default_rng(5)
     x, y = rng.normal(2.0, 1.0, 300), rng.normal(0.0, 2.0, 200)

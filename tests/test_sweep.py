@@ -14,9 +14,12 @@ import numpy as np
 import pytest
 import torch
 
-from ebeac.report import episodes_to_reach, plot_main, report_main
-from ebeac.stats import iqm
-from ebeac.sweep import main as sweep_main
+from ebeac.analysis.cli import plot_main, report_main
+from ebeac.analysis.curves import episodes_to_reach
+from ebeac.analysis.runs import Run
+from ebeac.analysis.stats import iqm
+from ebeac.run.sweep_cli import main as sweep_main
+from ebeac.run.trainer import Trainer
 
 TINY = [
     "total_steps=300",
@@ -49,7 +52,7 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
     sweep_dir = tmp_path / "sweep"
     args = _args(sweep_dir)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ebeac.sweep", *args],
+        [sys.executable, "-m", "ebeac.run.sweep_cli", *args],
         start_new_session=True,
         stdout=subprocess.DEVNULL,
         stderr=open(tmp_path / "first.log", "wb"),
@@ -125,9 +128,9 @@ def test_an_env_the_algorithm_cannot_use_stops_the_sweep_before_it_starts(tmp_pa
 def test_a_failing_trial_is_reported_and_the_others_go_on(tmp_path, capsys, monkeypatch):
     # With the driver's check of env/algorithm pairs skipped, EBE-AC on Pendulum fails at its start in its Ray
     # worker (the trainer checks again); SAC does not.
-    from ebeac import sweep
+    from ebeac.run import sweep_cli
 
-    monkeypatch.setattr(sweep, "check_env_pair", lambda *args: None)
+    monkeypatch.setattr(sweep_cli, "check_env_pair", lambda *args: None)
     sweep_dir = tmp_path / "sweep"
     rc = sweep_main(_args(sweep_dir, env="Pendulum-v1", seeds="0", cpus="1"))
     out = capsys.readouterr().out
@@ -142,8 +145,8 @@ def test_a_failing_trial_is_reported_and_the_others_go_on(tmp_path, capsys, monk
 def test_a_failed_trial_with_a_checkpoint_goes_on_from_it_exactly(tmp_path, monkeypatch):
     """A trial that failed after its first checkpoint (a dead worker, say) is resumed from that checkpoint when the
     sweep runs again, not started over, and ends with the uninterrupted trial's metrics."""
-    from ebeac import sweep, train
     from ebeac.config import TrainConfig
+    from ebeac.run import sweep, sweep_grid
 
     wall_clock = ("wall_s", "env_steps_per_s", "updates_per_s")
 
@@ -159,7 +162,7 @@ def test_a_failed_trial_with_a_checkpoint_goes_on_from_it_exactly(tmp_path, monk
             return [{k: v for k, v in r.items() if k not in wall_clock} for r in csv.DictReader(f)]
 
     assert sweep.run_trial(config("whole"), 1)["status"] == "finished"
-    evaluate, calls = train.Trainer._evaluate, []
+    evaluate, calls = Trainer._evaluate, []
 
     def failing_evaluate(self, *args):
         calls.append(self.counters["env_steps"])
@@ -167,18 +170,18 @@ def test_a_failed_trial_with_a_checkpoint_goes_on_from_it_exactly(tmp_path, monk
             raise RuntimeError("the worker died")
         return evaluate(self, *args)
 
-    monkeypatch.setattr(train.Trainer, "_evaluate", failing_evaluate)
+    monkeypatch.setattr(Trainer, "_evaluate", failing_evaluate)
     record = sweep.run_trial(config("broken"), 1)
     assert record["status"] == "failed" and "the worker died" in record["error"]
-    assert sweep.trial_status(tmp_path / "broken") == "failed" and calls == [100, 200]
-    monkeypatch.setattr(train.Trainer, "_evaluate", evaluate)
-    resumed, resume = [], train.Trainer.resume.__func__
+    assert sweep_grid.trial_status(tmp_path / "broken") == "failed" and calls == [100, 200]
+    monkeypatch.setattr(Trainer, "_evaluate", evaluate)
+    resumed, resume = [], Trainer.resume.__func__
 
     def counting_resume(cls, *args, **kwargs):
         resumed.append(args)
         return resume(cls, *args, **kwargs)
 
-    monkeypatch.setattr(train.Trainer, "resume", classmethod(counting_resume))
+    monkeypatch.setattr(Trainer, "resume", classmethod(counting_resume))
     assert sweep.run_trial(config("broken"), 1)["status"] == "finished"
     assert len(resumed) == 1  # went on from the checkpoint at 100 steps
     assert rows("broken") == rows("whole") and len(rows("whole")) == 3
@@ -235,7 +238,8 @@ def test_report_numbers_are_the_iqm_of_the_seeds(tmp_path, capsys):
     assert row["seeds"] == "5" and row["range2_reached"] == "5/5" and row["range3_reached"] == "5/5"
     assert row["final_success_iqm_ci95"].startswith(f"{iqm(np.array(finals)):.2f} [")
     assert row["episodes_to_range2_iqm_ci95"].startswith(f"{iqm(np.array([20.0, 21, 22, 23, 24])):.0f} [")
-    run = {"metrics": {"episodes": np.array([10.0, 20, 30]), "eval_headline_return": np.array([-1.0, -0.5, -0.1])}}
+    metrics = {"episodes": np.array([10.0, 20, 30]), "eval_headline_return": np.array([-1.0, -0.5, -0.1])}
+    run = Run(tmp_path, {"algo": "sac"}, metrics, None)
     assert np.isnan(episodes_to_reach(run, 0.0))
 
 
@@ -316,10 +320,10 @@ def test_report_tests_the_claims_at_the_diayn_lambda_asked_for(tmp_path, capsys)
 
 def test_report_files_are_replaced_whole_or_not_at_all(tmp_path, monkeypatch):
     """A report killed or failing while it writes leaves the previous file whole (written beside, then renamed)."""
-    from ebeac import report
+    from ebeac.analysis import output as report_output
 
     path = tmp_path / "table.csv"
-    report._write_csv(path, ["a", "b"], [[1, 2], [3, 4]])
+    report_output.write_csv(path, ["a", "b"], [[1, 2], [3, 4]])
     assert path.read_bytes() == b"a,b\r\n1,2\r\n3,4\r\n"
 
     def half_then_fail(tmp):
@@ -327,7 +331,7 @@ def test_report_files_are_replaced_whole_or_not_at_all(tmp_path, monkeypatch):
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        report.replace_atomically(path, half_then_fail)
+        report_output.replace_atomically(path, half_then_fail)
     assert path.read_bytes() == b"a,b\r\n1,2\r\n3,4\r\n" and sorted(p.name for p in tmp_path.iterdir()) == ["table.csv"]
 
 
@@ -390,7 +394,8 @@ def test_training_returns_come_from_tensorboard_or_episodes_csv_and_survive_save
     writes episodes.csv and the report made from the saved copies is the same."""
     from torch.utils.tensorboard import SummaryWriter
 
-    from ebeac.report import TRAIN_WINDOW, episodes_to_reach_training, training_returns
+    from ebeac.analysis.curves import TRAIN_WINDOW, episodes_to_reach_training
+    from ebeac.analysis.runs import training_returns
 
     rng = np.random.default_rng(0)
     returns = np.concatenate([rng.normal(-20, 5, 60), rng.normal(30, 40, 80)])

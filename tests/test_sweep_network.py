@@ -8,8 +8,8 @@ import threading
 
 import psutil
 
-from ebeac.sweep import _init_ray
-from ebeac.sweep import main as sweep_main
+from ebeac.run.sweep import _init_ray
+from ebeac.run.sweep_cli import main as sweep_main
 
 
 def _is_loopback(ip: str) -> bool:

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 import torch
 
-from ebeac import cli, evaluate
-from ebeac.runio import read_metrics
-from ebeac.train import Trainer
+from ebeac.eval import cli as eval_cli
+from ebeac.files import read_metrics
+from ebeac.run import cli
+from ebeac.run.trainer import Trainer
 
 WALL_CLOCK = {"wall_s", "env_steps_per_s", "updates_per_s"}
 TINY_FLAGS = [
@@ -52,7 +53,7 @@ def test_train_writes_run_directory(fake_heuristics, tmp_path, algo):
     assert _tb_files(run_dir)
     from pathlib import Path
 
-    from ebeac.report import training_returns
+    from ebeac.analysis.runs import training_returns
 
     steps, _ = training_returns(Path(run_dir))  # every training episode is in the TensorBoard events
     assert len(steps) == int(rows[-1]["episodes"]) and steps.max() <= 200
@@ -180,11 +181,11 @@ def test_bad_checkpoints_exit_2(fake_heuristics, tmp_path, capsys):
     assert cli.main(["--resume", run_dir, "--total-steps", "200"]) == 2
     assert "corrupt" in _error_line(capsys)
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
-    assert evaluate.main([str(tmp_path / "junk.pt")]) == 2
+    assert eval_cli.main([str(tmp_path / "junk.pt")]) == 2
     assert "corrupt" in _error_line(capsys)
-    assert evaluate.main([str(tmp_path / "junk.pt"), "--device", "bogus"]) == 2
+    assert eval_cli.main([str(tmp_path / "junk.pt"), "--device", "bogus"]) == 2
     assert "bad --device 'bogus'" in _error_line(capsys)
-    assert evaluate.main([str(tmp_path / "junk.pt"), "--seed", "-5"]) == 2
+    assert eval_cli.main([str(tmp_path / "junk.pt"), "--seed", "-5"]) == 2
     assert "--seed must be >= 0" in _error_line(capsys)
 
 
@@ -203,15 +204,15 @@ def test_ebeac_eval_prints_table(fake_heuristics, tmp_path, capsys):
     rc, run_dir = _train(tmp_path, "--algo", "ebeac", "--total-steps", "100")
     assert rc == 0
     capsys.readouterr()
-    assert evaluate.main([run_dir, "--episodes", "3"]) == 0
+    assert eval_cli.main([run_dir, "--episodes", "3"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].split()[:4] == ["policy", "episodes", "success", "return"]
     rows = {line.split()[0]: line.split() for line in out[1:]}
     assert set(rows) == {"pi_s", "pi_z"} and rows["pi_s"][1] == "3"
     assert 0.0 <= float(rows["pi_z"][2]) <= 1.0
-    assert evaluate.main([run_dir, "--episodes", "2", "--policy", "pi_z"]) == 0
+    assert eval_cli.main([run_dir, "--episodes", "2", "--policy", "pi_z"]) == 0
     assert [line.split()[0] for line in capsys.readouterr().out.splitlines()[1:]] == ["pi_z"]
-    assert evaluate.main([run_dir, "--policy", "pi_q"]) == 2
+    assert eval_cli.main([run_dir, "--policy", "pi_q"]) == 2
     assert "pi_q" in _error_line(capsys)
 
 
@@ -267,7 +268,7 @@ def test_collectors_keep_the_update_count_and_stay_exact(fake_heuristics, tiny, 
 
 
 def test_a_failing_collector_is_reported(fake_heuristics, tiny):
-    from ebeac.collect import CollectorError
+    from ebeac.rollout.collectors import CollectorError
 
     with pytest.raises(CollectorError, match="collector 0 failed"):
         Trainer(tiny(algo="sac", env_id="ebeac_test/Broken-v0", collectors=1)).train()

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ebeac.stats import bootstrap_ci, iqm, permutation_p_value
+from ebeac.analysis.stats import bootstrap_ci, iqm, permutation_p_value
 
 FAMILIES = ["distance", "alignment", "grasp", "com", "reachability", "plan"]
 SETS = [",".join(FAMILIES)] + [",".join(f for f in FAMILIES if f != g) for g in FAMILIES] + FAMILIES

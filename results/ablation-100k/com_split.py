@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ebeac.stats import bootstrap_ci, iqm, permutation_p_value
+from ebeac.analysis.stats import bootstrap_ci, iqm, permutation_p_value
 
 ALL = "distance,alignment,grasp,com,reachability,plan"
 runs = sorted(glob.glob("results/ablation-100k/trials/*-s[01]")) + sorted(

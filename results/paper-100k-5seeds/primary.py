@@ -12,8 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ebeac.runio import write_text_atomically
-from ebeac.stats import bootstrap_ci, iqm, permutation_p_value, probability_of_improvement, two_sample_bootstrap_ci
+from ebeac.analysis.stats import (
+    bootstrap_ci,
+    iqm,
+    permutation_p_value,
+    probability_of_improvement,
+    two_sample_bootstrap_ci,
+)
+from ebeac.files import write_text_atomically
 
 TOTAL = 100000
 FOLDERS = [Path("results/paper-100k/trials"), Path("results/paper-100k-5seeds/trials")]

@@ -5,7 +5,7 @@
 The Pick-and-Lift reward counts a step as grasped when both finger pads carry >= 1 N of contact force
 (``drake_env.base.ArmCubeEnv.is_grasped``), whatever its direction: closed fingers pressing down on top of the cube
 count too. This replays each run's evaluation episodes (deterministic policy, the run's evaluation seeds and
-numerics, ``ebeac.evaluate``) and, at every step the env calls grasped, asks the `grasp` heuristic family whether
+numerics, ``ebeac.eval.evaluate``) and, at every step the env calls grasped, asks the `grasp` heuristic family whether
 the cube is geometrically between the pads (``heuristics.families.grasp_signals``). Prints one line per run and a
 JSON object: grasped steps, the fraction of them with the cube between the pads, and the episodes whose return is
 in Range 2 (> 0) while most of their grasped steps were presses.
@@ -21,9 +21,10 @@ import numpy as np
 
 
 def check(run_dir: str, episodes: int, policy: str) -> dict:
-    from ebeac.envs import make_env
-    from ebeac.evaluate import run_episode, run_numerics
-    from ebeac.policy import load_agent
+    from ebeac.eval.evaluate import run_episode
+    from ebeac.eval.policy import load_agent
+    from ebeac.rollout.envs import make_env
+    from ebeac.torch_setup import run_numerics
     from heuristics import HeuristicSet
 
     agent = load_agent(run_dir)

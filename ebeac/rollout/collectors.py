@@ -20,29 +20,20 @@ from typing import Any
 import numpy as np
 import torch
 
-from ebeac.agent import Agent
-from ebeac.config import TrainConfig, uses_heuristics, uses_skills
-from ebeac.envs import episode_success, make_env, obs_dims, split_obs
+from ebeac.algos.learner import make_learner
+from ebeac.config import TrainConfig
 from ebeac.interrupt import ignore_stop_signals
-
-FIELDS = ("m", "s", "z", "a", "r", "next_s", "next_z", "terminated", "skill")
-"""The replay fields of a chunk (``ebeac.buffer.Batch``), each an array with one row per step."""
+from ebeac.rollout.behaviour import Behaviour
+from ebeac.rollout.envs import episode_success, make_env, obs_dims, split_obs
+from ebeac.transitions import FIELDS
 
 
 class CollectorError(RuntimeError):
     """A collector process failed; the message carries its traceback."""
 
 
-def actor_weights(agent: Agent) -> dict[str, np.ndarray]:
-    """What a collector needs to act like ``agent``: the actors and the observation normaliser, as numpy copies
-    (numpy, not tensors: torch's pickler would move the learner's parameters into shared memory)."""
-    state = agent.state_dict()
-    keys = [k for k in state if k.startswith("actors.")] + ["obs_mean", "obs_std"]
-    return {k: state[k].detach().cpu().numpy().copy() for k in keys}
-
-
 class _Collector:
-    """The state of one collector process (its env, its copy of the agent, its generators, the open episode)."""
+    """The state of one collector process (its env, its copy of the learner, its generators, the open episode)."""
 
     def __init__(self, config: TrainConfig) -> None:
         self.config = config
@@ -50,53 +41,37 @@ class _Collector:
         state_dim, heuristic_dim = obs_dims(self.env.observation_space)
         space = self.env.action_space
         self.low, self.high = space.low.astype(np.float32), space.high.astype(np.float32)
-        self.agent = Agent(config, state_dim, heuristic_dim, self.low, self.high)
-        self.agent.requires_grad_(False)
-        self.skills = config.skills if uses_skills(config.algo) else 0
-        self.use_m = uses_heuristics(config.algo)
+        self.learner = make_learner(config, state_dim, heuristic_dim, self.low, self.high)
+        self.learner.requires_grad_(False)
+        self.behaviour: Behaviour | None = None
 
     def reset(self, seed: int) -> None:
-        self.rng = np.random.default_rng(seed)
-        torch.manual_seed(seed)  # this process's own generator: the policy noise of Agent.act
+        torch.manual_seed(seed)  # this process's own generator: the policy noise of Learner.act
+        self.behaviour = Behaviour(self.config, 1, self.low, self.high, np.random.default_rng(seed), "cpu")
         obs, _ = self.env.reset(seed=int(seed) % 2**31)
-        self.s, self.z = split_obs(obs, batched=False)
-        self.skill = int(self.rng.integers(0, self.skills)) if self.skills else 0
-        self.ep_return = 0.0
+        self.behaviour.start(*split_obs(obs, batched=False))
 
     def collect(self, n: int, n_random: int, weights: dict[str, np.ndarray]) -> dict[str, Any]:
-        self.agent.load_state_dict({k: torch.from_numpy(v) for k, v in weights.items()}, strict=False)
-        eps = float(self.config.epsilon or 0.0)
-        rows: dict[str, list] = {k: [] for k in FIELDS}
-        episodes: list[tuple[int, float, float]] = []  # (step index in chunk, return, success)
-        skill_t = torch.zeros(1, dtype=torch.int64)
+        """``n`` steps (the first ``n_random`` of the warm-up) acting with ``weights``; the transitions (one row per
+        step, :data:`ebeac.transitions.FIELDS`) and ``episodes``: ``[(step index in chunk, return, success)]``."""
+        self.learner.load_acting_state(weights)
+        behaviour = self.behaviour
+        assert behaviour is not None, "reset before collect"
+        chunks: list[dict[str, np.ndarray]] = []
+        episodes: list[tuple[int, float, float]] = []
         for j in range(n):
-            m = int(self.rng.random() < eps) if self.use_m else 0
-            if j < n_random:
-                action = self.rng.uniform(self.low, self.high).astype(np.float32)
-            else:
-                s, z = torch.from_numpy(self.s), torch.from_numpy(self.z)
-                skill_t[0] = self.skill
-                with torch.no_grad():
-                    a = self.agent.act(s, z, skill_t if self.skills else None, torch.tensor([m]))
-                action = a[0].numpy().astype(np.float32)
-            obs, reward, terminated, truncated, info = self.env.step(action)
+            action, m = behaviour.choose(self.learner, warmup=j < n_random)
+            obs, reward, terminated, truncated, info = self.env.step(action[0])
             next_s, next_z = split_obs(obs, batched=False)
-            for key, value in zip(FIELDS, (m, self.s[0], self.z[0], action, reward, next_s[0], next_z[0],
-                                           float(terminated), self.skill), strict=True):  # fmt: skip
-                rows[key].append(value)
-            self.ep_return += float(reward)
-            if terminated or truncated:
-                episodes.append((j, self.ep_return, episode_success(info)))
-                obs, _ = self.env.reset()
-                next_s, next_z = split_obs(obs, batched=False)
-                self.ep_return = 0.0
-                if self.skills:
-                    self.skill = int(self.rng.integers(0, self.skills))
-            self.s, self.z = next_s, next_z
-        dtypes = {"m": np.int64, "skill": np.int64}
-        data = {k: np.asarray(v, dtype=dtypes.get(k, np.float32)) for k, v in rows.items()}
-        for key in ("s", "z", "a", "next_s", "next_z"):
-            data[key] = data[key].reshape(n, -1)
+            s, z = next_s, next_z
+            done = terminated or truncated
+            if done:
+                s, z = split_obs(self.env.reset()[0], batched=False)
+            reward_1 = np.array([reward], dtype=np.float64)
+            rows, ended = behaviour.record(action, m, reward_1, next_s, next_z, [terminated], [done], s, z)
+            chunks.append(rows)
+            episodes += [(j, ret, episode_success(info)) for _, ret in ended]
+        data: dict[str, Any] = {k: np.concatenate([c[k] for c in chunks]) for k in FIELDS}
         data["episodes"] = episodes
         return data
 
@@ -185,7 +160,7 @@ class CollectorPool:
 
     def send(self, n: int, n_random: int, weights: dict[str, np.ndarray]) -> None:
         """Ask every collector for ``n`` steps (the first ``n_random`` with uniform random actions) acting with
-        ``weights`` (:func:`actor_weights`); returns at once."""
+        ``weights`` (the learner's ``acting_state()``); returns at once."""
         for conn in self.conns:
             conn.send(("collect", (n, n_random, weights)))
 

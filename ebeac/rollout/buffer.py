@@ -1,48 +1,12 @@
-"""Preallocated replay buffer shared by all learners (DESIGN.md: row = (m, s, z, a, r, s', z', terminated, skill))."""
+"""Preallocated replay buffer shared by all learners; its rows are :mod:`ebeac.transitions`' schema."""
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 import torch
-from torch import Tensor
 
-
-class Batch(NamedTuple):
-    """A minibatch on the learner's device. Shapes: ``B`` rows; ``m, skill: (B,) int64``, rest float32."""
-
-    m: Tensor
-    """Which policy collected the row: 0 = π_s, 1 = π_z (Eq. 5)."""
-    s: Tensor
-    """State ``(B, ds)``."""
-    z: Tensor
-    """Heuristic features ``(B, dz)`` (``dz`` may be 0)."""
-    a: Tensor
-    """Action ``(B, A)`` in env units."""
-    r: Tensor
-    """Environment reward ``(B,)``."""
-    next_s: Tensor
-    """Next state ``(B, ds)`` (the true final observation at episode end)."""
-    next_z: Tensor
-    """Next heuristic features ``(B, dz)``."""
-    terminated: Tensor
-    """1.0 when s' is terminal (no bootstrap); truncation is 0.0 (bootstrap through time limits)."""
-    skill: Tensor
-    """DIAYN skill index of the episode (0 without DIAYN)."""
-
-
-_FIELDS: dict[str, type] = {
-    "m": np.int64,
-    "s": np.float32,
-    "z": np.float32,
-    "a": np.float32,
-    "r": np.float32,
-    "next_s": np.float32,
-    "next_z": np.float32,
-    "terminated": np.float32,
-    "skill": np.int64,
-}
+from ebeac.transitions import FIELDS as _FIELDS
+from ebeac.transitions import Batch
 
 
 class ReplayBuffer:

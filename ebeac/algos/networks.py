@@ -2,7 +2,7 @@
 
 Shapes: ``B`` batch, ``A`` action dim, ``D`` input dim, ``n`` stacked members.
 
-The learner (:class:`ebeac.agent.Agent`) evaluates all its actors as one :class:`StackedActor` and all its critics
+The learner (:class:`ebeac.algos.agent.Agent`) evaluates all its actors as one :class:`StackedActor` and all its critics
 (twin Q of every policy) as one :class:`StackedMLP`: one batched matmul per layer instead of one per network.
 :class:`Actor` and :class:`TwinQ` are the one-network forms they are initialised from and tested against.
 """

@@ -14,88 +14,32 @@ from __future__ import annotations
 
 import copy
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 from torch import Tensor, nn
 from torch.nn import functional as F
 
-from ebeac import losses
-from ebeac.buffer import Batch
-from ebeac.config import TrainConfig, uses_heuristics, uses_skills
-from ebeac.networks import Actor, Discriminator, StackedActor, StackedMLP, TwinQ, polyak_update
+from ebeac.algos import losses
+from ebeac.algos.networks import Actor, Discriminator, StackedActor, StackedMLP, TwinQ, polyak_update
+from ebeac.algos.optim import make_adam
+from ebeac.transitions import Batch
 
-
-class FusedAdam(torch.optim.Adam):
-    """``torch.optim.Adam(fused=True)`` whose steady-state :meth:`step` is two kernel calls.
-
-    Same maths, state and ``state_dict`` as the stock optimizer (it *is* one): once every parameter has state and a
-    gradient, ``step`` skips the per-call Python bookkeeping (grouping tensors by device and dtype, building state
-    lists) and calls ``torch._foreach_add_`` on the step counters and ``torch._fused_adam_``, as the stock fused path
-    does. Anything else (first step, a missing gradient, a closure, amsgrad, several devices) takes the stock path.
-    """
-
-    def __init__(self, params, lr: float) -> None:
-        super().__init__(params, lr=lr, fused=True)
-        self._cache: list | None = None
-
-    def load_state_dict(self, state_dict: dict) -> None:
-        super().load_state_dict(state_dict)
-        self._cache = None
-
-    def _build_cache(self) -> list | None:
-        cache = []
-        for group in self.param_groups:
-            params = group["params"]
-            if group["amsgrad"] or group["maximize"] or group["differentiable"] or group["decoupled_weight_decay"]:
-                return None
-            if len({(p.device, p.dtype) for p in params}) > 1 or any(p not in self.state for p in params):
-                return None
-            states = [self.state[p] for p in params]
-            cache.append(
-                (group, params, [st["exp_avg"] for st in states], [st["exp_avg_sq"] for st in states],
-                 [st["step"] for st in states])
-            )  # fmt: skip
-        return cache
-
-    @torch.no_grad()
-    def step(self, closure=None):
-        if closure is None and self._cache is None:
-            self._cache = self._build_cache()
-        if closure is not None or self._cache is None:
-            return super().step(closure)
-        grads_per_group = [[p.grad for p in params] for _, params, *_ in self._cache]
-        if any(g is None for grads in grads_per_group for g in grads):
-            return super().step(closure)
-        for (group, params, exp_avgs, exp_avg_sqs, steps), grads in zip(self._cache, grads_per_group):
-            beta1, beta2 = group["betas"]
-            torch._foreach_add_(steps, 1)
-            torch._fused_adam_(
-                params, grads, exp_avgs, exp_avg_sqs, [], steps, amsgrad=False, lr=group["lr"], beta1=beta1,
-                beta2=beta2, weight_decay=group["weight_decay"], eps=group["eps"], maximize=False, grad_scale=None,
-                found_inf=None,
-            )  # fmt: skip
-        return None
-
-
-def make_adam(params, lr: float) -> torch.optim.Adam:
-    """Adam with the fused kernel (:class:`FusedAdam`) where the build supports it, else the foreach implementation."""
-    params = list(params)
-    try:
-        return FusedAdam(params, lr=lr)
-    except (RuntimeError, TypeError):
-        return torch.optim.Adam(params, lr=lr, foreach=True)
+if TYPE_CHECKING:
+    from ebeac.config import TrainConfig
 
 
 class Agent(nn.Module):
     """All networks, temperatures and optimizers of one learner.
 
-    The P policies (π_s; π_s and π_z for EBE-AC) live in one :class:`~ebeac.networks.StackedActor` (``actors``,
-    member k = ``policies[k]``) and their 2P critics in one :class:`~ebeac.networks.StackedMLP` (``critics``, members
-    (2k, 2k+1) = twin Q of ``policies[k]``), with targets ``targets``. Every member reads the joint input
-    x = (s, z, one-hot skill) (:meth:`joint_input`); π_s and Q_s have z masked out (zero weights and zero gradients),
-    so each is exactly the network of DESIGN.md on its own input. Each member is initialised as the one-network
-    :class:`~ebeac.networks.Actor` / :class:`~ebeac.networks.TwinQ` would be, in the same order of random draws.
+    The P policies (π_s; π_s and π_z for EBE-AC) live in one :class:`~ebeac.algos.networks.StackedActor`
+    (``actors``, member k = ``policies[k]``) and their 2P critics in one :class:`~ebeac.algos.networks.StackedMLP`
+    (``critics``, members (2k, 2k+1) = twin Q of ``policies[k]``), with targets ``targets``. Every member reads the
+    joint input x = (s, z, one-hot skill) (:meth:`joint_input`); π_s and Q_s have z masked out (zero weights and zero
+    gradients), so each is exactly the network of DESIGN.md on its own input. Each member is initialised as the
+    one-network :class:`~ebeac.algos.networks.Actor` / :class:`~ebeac.algos.networks.TwinQ` would be, in the same
+    order of random draws.
 
     Args:
         config: the run configuration (``algo``, widths, learning rates, γ, τ, δ, H_z, K, λ).
@@ -109,8 +53,9 @@ class Agent(nn.Module):
         self.algo = config.algo
         self.state_dim, self.heuristic_dim = state_dim, heuristic_dim
         self.action_dim = int(np.asarray(action_low).size)
-        self.n_skills = config.skills if uses_skills(self.algo) else 0
-        self.policies: tuple[str, ...] = ("pi_s", "pi_z") if uses_heuristics(self.algo) else ("pi_s",)
+        spec = config.spec
+        self.n_skills = config.skills if spec.needs_skills else 0
+        self.policies: tuple[str, ...] = ("pi_s", "pi_z") if spec.needs_z else ("pi_s",)
         n_pol, h, d = len(self.policies), config.hidden, config.depth
         ds, dz, k = state_dim, heuristic_dim, self.n_skills
         joint = ds + dz + k
@@ -154,7 +99,7 @@ class Agent(nn.Module):
 
     # ----------------------------------------------------------------------------------------------- inputs
     @torch.no_grad()
-    def update_obs_stats(self, s: np.ndarray, z: np.ndarray) -> None:
+    def observe(self, s: np.ndarray, z: np.ndarray) -> None:
         """Merge a batch of collected observations ``s: (N, ds)``, ``z: (N, dz)`` into the running statistics
         (Chan et al.'s parallel variance update, in float64).
 
@@ -227,6 +172,14 @@ class Agent(nn.Module):
         if len(self.policies) == 1:
             return actions[0]
         return torch.where((m == 1).unsqueeze(-1), actions[1], actions[0])
+
+    @torch.no_grad()
+    def q_value(self, s: Tensor, z: Tensor, skill: Tensor | None, a: Tensor, policy: str) -> Tensor:
+        """``policy``'s critic estimate min(Q1, Q2)(x, a), ``(N,)`` (x: (s) for π_s, (s, z) for π_z, plus the skill)."""
+        n_pol, n = len(self.policies), s.shape[0]
+        x = self.joint_input(s, z, skill)
+        q = self.critics(x, a.expand(2 * n_pol, -1, -1)).view(n_pol, 2, n).min(dim=1).values
+        return q[self.policies.index(policy)]
 
     # ----------------------------------------------------------------------------------------------- update
     def update(self, batch: Batch) -> dict[str, Tensor]:
@@ -321,7 +274,22 @@ class Agent(nn.Module):
             keys += ["diayn_reward", "disc_loss", "disc_accuracy"]
         return keys
 
+    def temperatures(self) -> dict[str, float]:
+        """w_s (α for SAC) and w_z (nan without π_z), as logged at each evaluation."""
+        w = self.log_w.detach().exp().cpu().tolist()
+        return {"w_s": w[0], "w_z": w[1] if len(w) > 1 else math.nan}
+
     # ----------------------------------------------------------------------------------------------- state
+    def acting_state(self) -> dict[str, np.ndarray]:
+        """The actors and the observation normaliser, as numpy copies (numpy, not tensors: torch's pickler would move
+        the learner's parameters into shared memory)."""
+        state = self.state_dict()
+        keys = [k for k in state if k.startswith("actors.")] + ["obs_mean", "obs_std"]
+        return {k: state[k].detach().cpu().numpy().copy() for k in keys}
+
+    def load_acting_state(self, state: dict[str, np.ndarray]) -> None:
+        self.load_state_dict({k: torch.from_numpy(v) for k, v in state.items()}, strict=False)
+
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         opts = {"actor": self.actor_opt, "critic": self.critic_opt, "temperature": self.temp_opt}
         if self.disc_opt is not None:

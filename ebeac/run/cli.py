@@ -110,10 +110,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ebeac-train``; returns the exit status (2 for a user's mistake)."""
-    from ebeac.envs import EnvSpecError
+    from ebeac.errors import UserInputError
     from ebeac.interrupt import Interrupted
-    from ebeac.runio import UserInputError
-    from ebeac.train import NonFiniteLossError, Trainer
+    from ebeac.rollout.envs import EnvSpecError
+    from ebeac.run.trainer import NonFiniteLossError, Trainer
 
     args = vars(build_parser().parse_args(argv))
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")

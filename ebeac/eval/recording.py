@@ -1,6 +1,6 @@
 """Recording episodes: rgb_array videos (imageio + its bundled ffmpeg) and Meshcat HTML replays.
 
-Both wrap :func:`ebeac.evaluate.run_episode`: a :class:`VideoWriter` collects ``env.render()`` frames through
+Both wrap :func:`ebeac.eval.evaluate.run_episode`: a :class:`VideoWriter` collects ``env.render()`` frames through
 the ``on_step`` hook; a replay starts Meshcat recording on the unwrapped Drake env before the episode and saves
 one self-contained HTML file after it (``drake_env.ArmCubeEnv.save_recording``). Files are written atomically.
 """
@@ -13,6 +13,8 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+
+from ebeac.eval.evaluate import run_episode
 
 
 def supports_replay(env: gym.Env) -> bool:
@@ -58,8 +60,6 @@ class VideoWriter:
 
 def record_episode(env: gym.Env, act, seed: int, video: VideoWriter | None = None, replay_path=None):
     """Run one episode with optional video frames and an HTML replay; returns ``(return, success, length, stage)``."""
-    from ebeac.evaluate import run_episode
-
     if replay_path is not None:
         if not supports_replay(env):
             raise ValueError("replays need a drake_env environment made with record=True")

@@ -1,12 +1,11 @@
-"""Run directory I/O: ``config.json``, ``metrics.csv``, atomic checkpoints.
+"""The plain files of a run directory: atomic writes, ``config.json`` and ``metrics.csv`` (no torch).
 
 Layout of a run directory::
 
     config.json               TrainConfig as JSON (everything to rerun)
     metrics.csv               one row per evaluation
     events.out.tfevents.*     TensorBoard
-    checkpoints/state.pt      full training state at the last evaluation boundary (networks, optimizers,
-                              temperatures, counters, RNG states, replay buffer)
+    checkpoints/state.pt      full training state at the last evaluation boundary (:mod:`ebeac.checkpoint`)
     checkpoints/agent.pt      networks + metadata only (small; what ``ebeac.load_agent`` reads)
 """
 
@@ -20,19 +19,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-import torch
-
-CHECKPOINT_FORMAT = 2
-STATE_FILE = "state.pt"
-AGENT_FILE = "agent.pt"
-
-
-class UserInputError(ValueError):
-    """A user's mistake: the CLI prints the message on one line and exits with status 2."""
-
-
-class CheckpointError(UserInputError):
-    """A checkpoint that is missing, corrupt, or from another env / heuristic set / algorithm."""
+from ebeac.errors import CheckpointError
 
 
 def replace_atomically(path: Path, write) -> None:
@@ -78,48 +65,6 @@ def read_config(run_dir: Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise CheckpointError(f"{path}: corrupt config (not a JSON object)")
     return data
-
-
-def save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
-    """``torch.save``, written whole (:func:`replace_atomically`): a crash never leaves a half-written file."""
-    replace_atomically(path, lambda tmp: torch.save(payload, tmp))
-
-
-def checkpoint_path(run_dir_or_checkpoint: str | Path, name: str = AGENT_FILE) -> Path:
-    """Resolve a run directory (→ ``checkpoints/<name>``, falling back to ``state.pt``) or a checkpoint file."""
-    p = Path(run_dir_or_checkpoint)
-    if p.is_dir():
-        for candidate in (p / "checkpoints" / name, p / "checkpoints" / STATE_FILE):
-            if candidate.is_file():
-                return candidate
-        raise CheckpointError(f"{p}: no checkpoint in {p / 'checkpoints'}")
-    if not p.is_file():
-        raise CheckpointError(f"{p}: no such run directory or checkpoint file")
-    return p
-
-
-def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
-    """Load with ``weights_only=True``; a damaged file or a wrong format becomes :class:`CheckpointError`.
-
-    Errors of the machine rather than the file (``OSError`` such as EIO, ``MemoryError``) propagate as they are: the
-    file may be fine, and callers that discard corrupt checkpoints must not discard it.
-    """
-    try:
-        payload = torch.load(path, map_location=map_location, weights_only=True)
-    except (OSError, MemoryError):
-        raise
-    except Exception as exc:  # noqa: BLE001 - torch raises many types for a damaged file
-        raise CheckpointError(f"{path}: corrupt or unreadable checkpoint ({type(exc).__name__})") from None
-    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT or "meta" not in payload:
-        raise CheckpointError(f"{path}: not an ebeac checkpoint (format {CHECKPOINT_FORMAT})")
-    return payload
-
-
-def check_compatible(meta: dict[str, Any], algo: str, env_id: str, heuristics: str, where: Path) -> None:
-    """Raise :class:`CheckpointError` if a checkpoint was trained with another algo, env or heuristic set."""
-    for key, want in (("algo", algo), ("env_id", env_id), ("heuristics", heuristics)):
-        if meta.get(key) != want:
-            raise CheckpointError(f"{where}: checkpoint has {key}={meta.get(key)!r}, this run has {key}={want!r}")
 
 
 class MetricsCSV:

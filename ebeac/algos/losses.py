@@ -33,7 +33,7 @@ def soft_q_target(
 def critic_loss(q: Tensor, target: Tensor) -> tuple[Tensor, Info]:
     """Eq. 20: J_θ = E[½ (Q_θ(s, a) − y)²], summed over the two twin critics.
 
-    ``q: (2, B)`` from :class:`ebeac.networks.TwinQ`; ``target: (B,)`` from :func:`soft_q_target` (no grad).
+    ``q: (2, B)`` from :class:`ebeac.algos.networks.TwinQ`; ``target: (B,)`` from :func:`soft_q_target` (no grad).
     Stacked: ``q: (P, 2, B)``, ``target: (P, B)`` give one loss per policy, ``(P,)`` (and ``(P,)`` info).
     """
     td = q - target.unsqueeze(-2)

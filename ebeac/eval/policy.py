@@ -1,4 +1,4 @@
-"""Acting with a trained agent: :class:`Policy` (``.act``) and :func:`load_agent`."""
+"""Acting with a trained learner on raw Gymnasium observations: :class:`Policy` (``.act``) and :func:`load_agent`."""
 
 from __future__ import annotations
 
@@ -8,20 +8,21 @@ from typing import Any
 import numpy as np
 import torch
 
-from ebeac.agent import Agent
+from ebeac.algos.learner import Learner, make_learner
+from ebeac.checkpoint import checkpoint_path, load_checkpoint
 from ebeac.config import TrainConfig
-from ebeac.envs import split_obs
-from ebeac.runio import CheckpointError, checkpoint_path, load_checkpoint
+from ebeac.errors import CheckpointError
+from ebeac.rollout.envs import split_obs
 
 
 class Policy:
-    """Wraps an :class:`~ebeac.agent.Agent` for acting on raw Gymnasium observations.
+    """Wraps a :class:`~ebeac.algos.learner.Learner` for acting on raw Gymnasium observations.
 
     ``act(obs)`` accepts a single observation or a vectorised batch, Box (the state) or
     ``Dict(state=..., heuristic=...)``; SAC/DIAYN agents ignore ``heuristic``, EBE-AC's π_z needs it.
     """
 
-    def __init__(self, agent: Agent, device: torch.device | str = "cpu") -> None:
+    def __init__(self, agent: Learner, device: torch.device | str = "cpu") -> None:
         self.agent = agent
         self.device = torch.device(device)
         self.config: TrainConfig = agent.config
@@ -77,19 +78,16 @@ class Policy:
         """``policy``'s critic estimate min(Q1, Q2)(x, a) of action(s) in env units: a float for a single
         observation, ``(N,)`` for a batch (x: the critic's input, (s) for π_s, (s, z) for π_z, plus the skill)."""
         s_t, z_t, skill_t, batched = self._inputs(obs, policy, skill)
-        n_pol, n = len(self.policies), s_t.shape[0]
-        a = torch.as_tensor(np.asarray(action, dtype=np.float32), device=self.device).reshape(n, -1)
-        x = self.agent.joint_input(s_t, z_t, skill_t)
-        q = self.agent.critics(x, a.expand(2 * n_pol, -1, -1)).view(n_pol, 2, n).min(dim=1).values
-        q = q[self.policies.index(policy)].cpu().numpy()
+        a = torch.as_tensor(np.asarray(action, dtype=np.float32), device=self.device).reshape(s_t.shape[0], -1)
+        q = self.agent.q_value(s_t, z_t, skill_t, a, policy).cpu().numpy()
         return q if batched else float(q[0])
 
 
-def agent_from_payload(payload: dict[str, Any], device: torch.device | str = "cpu") -> Agent:
-    """Build an :class:`Agent` from a checkpoint's config and metadata and load its networks."""
+def agent_from_payload(payload: dict[str, Any], device: torch.device | str = "cpu") -> Learner:
+    """Build the learner of a checkpoint's config and metadata and load its networks."""
     meta = payload["meta"]
     config = TrainConfig.from_dict(payload["config"])
-    agent = Agent(config, meta["state_dim"], meta["heuristic_dim"], meta["action_low"], meta["action_high"])
+    agent = make_learner(config, meta["state_dim"], meta["heuristic_dim"], meta["action_low"], meta["action_high"])
     agent.load_full_state_dict(payload["agent"], optimizers="optimizers" in payload["agent"])
     return agent.to(device)
 

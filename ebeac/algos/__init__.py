@@ -1,0 +1,1 @@
+"""The learners and the algorithm registry. Importing this package imports no torch (``registry`` is plain data)."""

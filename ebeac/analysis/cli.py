@@ -1,0 +1,132 @@
+"""``ebeac-plot`` and ``ebeac-report``: figures and tables across seeds from run directories.
+
+Both take run directories, sweep directories or any folder holding them (searched recursively for
+``config.json`` + ``metrics.csv``); runs whose metrics stop short of their ``total_steps`` (in progress,
+or killed) are skipped unless ``--include-unfinished``. Runs are grouped by algorithm label (``SAC``, ``DIAYN``,
+``EBE-AC(ε)``, ``EBE-AC(ε)+DIAYN``) and heuristic set; each group aggregates its seeds by the
+interquartile mean with 95% percentile-bootstrap bands (:mod:`ebeac.analysis.stats`).
+
+* ``ebeac-plot RUNS... --out DIR`` writes ``fig2.png`` (Figure 2 style: evaluation return and success
+  rate of the headline policy against training episodes), ``fig3.png`` (Figure 3 style: w_s, w_z and
+  w_z − w_s against episodes) and ``curves.csv``.
+* ``ebeac-report RUNS... --out DIR`` writes ``table.md`` and ``table.csv``: per group, the final success
+  (IQM, 95% CI), the final return, and the episodes to reach Range 2 (evaluation return > 0: the cube is
+  grasped) and Range 3 (return > 100: the cube reaches the target), the paper's reward ranges. When the runs
+  hold the paper's algorithms it also writes ``claims.md``/``claims.csv``: the paper's three claims tested
+  pairwise (:func:`claim_rows`); and when an EBE-AC label has runs with several heuristic sets, ``ablation.md``
+  with ``ablation.csv`` and ``ablation_families.csv`` (:func:`ablation_rows`), which ``ebeac-plot`` draws as
+  ``ablation.png``.
+
+Curves are linearly interpolated onto a common episode grid that every run of the group covers. Both commands
+print ``wrote PATH`` on stdout for each file they write (``ebeac-report`` after its tables).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ebeac.analysis import output
+from ebeac.analysis.ablation import write_ablation
+from ebeac.analysis.figures import plot
+from ebeac.analysis.output import replace_atomically, write_csv
+from ebeac.analysis.paper import write_claims
+from ebeac.analysis.runs import EPISODES_FILE, find_runs, finished, group_runs, load_run
+from ebeac.analysis.tables import table_rows, write_table
+
+
+def _load(paths, include_unfinished: bool = False, prog: str = "ebeac-report") -> dict:
+    runs = [load_run(d) for d in find_runs(paths)]
+    if not runs:
+        raise FileNotFoundError(f"no run directories (config.json + metrics.csv) under {', '.join(map(str, paths))}")
+    if not include_unfinished:
+        left = [r for r in runs if not finished(r)]
+        if left:
+            names = ", ".join(Path(r.dir).name for r in left)
+            print(f"{prog}: skipping {len(left)} unfinished run(s) (--include-unfinished keeps them): {names}",
+                  file=sys.stderr)  # fmt: skip
+            runs = [r for r in runs if finished(r)]
+        if not runs:
+            raise FileNotFoundError("every run found is unfinished (--include-unfinished reports them anyway)")
+    return group_runs(runs)
+
+
+def _main(argv, prog: str, action, configure=None) -> int:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    if configure is not None:
+        configure(parser)
+    parser.add_argument("runs", nargs="+", help="run directories, sweep directories, or folders holding them")
+    parser.add_argument("--out", default="report", help="output folder (default: report)")
+    parser.add_argument(
+        "--save-trials",
+        action="store_true",
+        help="also copy each run's metrics (config.json, metrics.csv, trial.json, and episodes.csv: every training "
+        "episode's return) to OUT/trials/NAME: small files to commit, from which the report can be made again",
+    )
+    parser.add_argument(
+        "--include-unfinished",
+        action="store_true",
+        help="also use runs whose metrics stop short of their total_steps (in progress or killed); by default they "
+        "are skipped, so that every figure compares whole runs",
+    )
+    args = parser.parse_args(argv)
+    try:
+        groups = _load(args.runs, args.include_unfinished, prog)
+    except (FileNotFoundError, KeyError, ValueError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    output._written = written = []
+    try:
+        if args.save_trials:
+            save_trials(groups, Path(args.out) / "trials")
+        action(groups, Path(args.out), args)
+    finally:
+        output._written = None
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+def save_trials(groups, folder: Path) -> None:
+    """Copy every run's small metric files to ``folder/<run name>``, each written whole (:func:`replace_atomically`)."""
+    for runs in groups.values():
+        for run in runs:
+            src, dst = Path(run.dir), folder / Path(run.dir).name
+            if src.resolve() == dst.resolve():
+                continue
+            for name in ("config.json", "metrics.csv", "trial.json"):
+                if (src / name).is_file():
+                    data = (src / name).read_bytes()
+                    replace_atomically(dst / name, lambda tmp, data=data: tmp.write_bytes(data))
+            if run.train is not None:
+                steps, returns = run.train
+                rows = ((int(s), f"{r:.6g}") for s, r in zip(steps, returns, strict=True))
+                write_csv(dst / EPISODES_FILE, ["env_steps", "return"], rows)
+
+
+def plot_main(argv: list[str] | None = None) -> int:
+    def action(groups, out, args):
+        plot(groups, out)
+
+    return _main(argv, "ebeac-plot", action)
+
+
+def report_main(argv: list[str] | None = None) -> int:
+    def configure(parser):
+        parser.add_argument(
+            "--diayn-lambda",
+            type=float,
+            default=None,
+            metavar="L",
+            help="test the paper's claims with the DIAYN and EBE-AC+DIAYN runs at skill-bonus weight L (labelled "
+            "DIAYN[λ=L]); default: the default weight",
+        )
+
+    def action(groups, out, args):
+        print(write_table(table_rows(groups), out), end="")
+        for extra in (write_claims(groups, out, args.diayn_lambda), write_ablation(groups, out)):
+            if extra:
+                print("\n" + extra, end="")
+
+    return _main(argv, "ebeac-report", action, configure)

@@ -1,0 +1,11 @@
+"""The errors a user's mistake raises: the command lines print the message on one line and exit with status 2."""
+
+from __future__ import annotations
+
+
+class UserInputError(ValueError):
+    """A user's mistake: the CLI prints the message on one line and exits with status 2."""
+
+
+class CheckpointError(UserInputError):
+    """A checkpoint that is missing, corrupt, or from another env / heuristic set / algorithm."""

@@ -1,0 +1,1 @@
+"""Acting with a trained learner: the policy wrapper, evaluation episodes, the critic check and recordings."""

@@ -1,0 +1,1 @@
+"""Collection: environments, the replay buffer, the behaviour of Eq. 5 and collector processes."""

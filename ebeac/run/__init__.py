@@ -1,0 +1,1 @@
+"""Training runs: the trainer and its parts, ``ebeac-train`` and ``ebeac-sweep``."""

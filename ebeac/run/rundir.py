@@ -1,0 +1,104 @@
+"""A run directory: its default name, claiming a new one, and the lock held while a trainer writes it."""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import logging
+import os
+from datetime import datetime
+from pathlib import Path
+
+from ebeac.config import TrainConfig
+from ebeac.errors import UserInputError
+
+log = logging.getLogger(__name__)
+
+
+def default_run_dir(config: TrainConfig) -> Path:
+    env = config.env_id.replace("/", "_").replace(":", "_")
+    return Path("runs") / f"{config.algo}-{env}-s{config.seed}-{datetime.now():%Y%m%d-%H%M%S}"
+
+
+def claim_new_dir(base: Path) -> Path:
+    """Create ``base`` (or ``base-2``, ``base-3``, ... if taken): two runs started in one second get two folders."""
+    base.parent.mkdir(parents=True, exist_ok=True)
+    for k in range(1, 1000):
+        path = base if k == 1 else base.with_name(f"{base.name}-{k}")
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            continue
+    raise UserInputError(f"{base}: 999 run directories of that name already exist; give --run-dir")
+
+
+class RunDirInUse(UserInputError):
+    """Another process (or another trainer in this one) holds the run directory's lock."""
+
+
+_HELD_LOCK_FDS: set[int] = set()
+
+
+def _close_held_locks_in_child() -> None:
+    # A forked child (collector, env worker) inherits the lock's descriptor, and flock is shared by inherited
+    # descriptors: an orphaned child would hold the lock after the trainer died. Children never need it.
+    for fd in list(_HELD_LOCK_FDS):
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _HELD_LOCK_FDS.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_close_held_locks_in_child)
+
+
+class RunDirLock:
+    """An exclusive advisory lock (``flock``) on ``run_dir/.lock``, held while a trainer writes the run.
+
+    Released by :meth:`release`, when the object is collected, or when the process dies (a killed run leaves no
+    stale lock; forked children close their inherited copy at once). Raises :class:`RunDirInUse` if the folder is
+    locked. Where ``flock`` is unavailable (not POSIX) or unsupported by the file system, it locks nothing.
+    """
+
+    def __init__(self, run_dir: Path) -> None:
+        self.fd: int | None = None
+        self._pid = os.getpid()
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX
+            return
+        path = run_dir / ".lock"
+        for _ in range(5):
+            run_dir.mkdir(parents=True, exist_ok=True)
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                os.close(fd)
+                if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    raise RunDirInUse(
+                        f"{run_dir} is in use by another training process (or resume); wait for it or use a new "
+                        "--run-dir"
+                    ) from None
+                log.warning("%s: cannot lock the run directory (%s); going on unlocked", run_dir, exc)
+                return
+            try:
+                same = os.fstat(fd).st_ino == os.stat(path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:  # not a lock file that was moved away (a discarded trial) or replaced meanwhile
+                self.fd = fd
+                _HELD_LOCK_FDS.add(fd)
+                return
+            os.close(fd)
+        raise RunDirInUse(f"{run_dir}: its lock file keeps being replaced; is another process moving it?")
+
+    def release(self) -> None:
+        fd, self.fd = self.fd, None
+        if fd is not None and self._pid == os.getpid():  # a forked child's inherited copy was closed at the fork
+            _HELD_LOCK_FDS.discard(fd)
+            os.close(fd)  # closing the descriptor releases the flock
+
+    def __del__(self) -> None:
+        self.release()

@@ -1,0 +1,215 @@
+"""``ebeac-sweep``: run the grid algo × ε × heuristic set × seed on Ray, resumably.
+
+Each trial is an ordinary run directory ``<sweep_dir>/<trial>``, trained by :class:`ebeac.run.trainer.Trainer`
+inside a Ray task (``num_cpus = cpus_per_trial``). A local Ray instance is started by default;
+``--address`` connects to an existing cluster (the sweep directory must then be on storage every node
+sees, and the package installed on every node).
+
+Resume: a finished trial has ``trial.json`` with ``"status": "finished"`` and is skipped when the same
+sweep runs again; an unfinished trial with a checkpoint resumes from it (``Trainer.resume``, exact on
+CPU), one without a checkpoint starts again. A trial that fails is recorded (``"status": "failed"`` and
+the error) and reported; the others go on, and the next run of the sweep retries it, from its last checkpoint
+if it has one (a readable one; else from the start: a trial whose checkpoint is corrupt is moved to
+``<sweep_dir>/.discarded/`` first, never deleted). An existing trial must have the grid's configuration: rerunning
+a sweep with other settings for the same trial directories stops with an error naming the keys, except
+``total_steps``, which may grow (finished trials then continue from their last checkpoint to the new total).
+
+The grid is :mod:`ebeac.run.sweep_grid`'s; the command line :mod:`ebeac.run.sweep_cli`'s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import os
+import shutil
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from ebeac import checkpoint, files
+from ebeac.config import TrainConfig
+from ebeac.errors import CheckpointError
+from ebeac.run.sweep_grid import STATUS_FILE, SweepSpec, check_existing, grid, trial_status
+
+log = logging.getLogger("ebeac.sweep")
+
+
+def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
+    """Train (or resume) one trial; returns its status record. Runs inside a Ray task."""
+    import torch
+
+    from ebeac.interrupt import Interrupted
+    from ebeac.run.rundir import RunDirInUse, RunDirLock
+    from ebeac.run.trainer import Trainer
+
+    torch.set_num_threads(max(1, int(cpus)))
+    run_dir = Path(config_dict["run_dir"])
+    t0 = time.time()
+    try:
+        lock = RunDirLock(run_dir)  # held from the first look at the trial's files to the end of its training
+    except RunDirInUse as exc:  # another sweep or run is training it: leave its files alone
+        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "wall_s": 0.0}
+    try:
+        try:
+            files.write_json(run_dir / STATUS_FILE, {"status": "running"})  # killed on the way: not "finished"
+            trainer = None
+            if (run_dir / "checkpoints" / checkpoint.STATE_FILE).is_file():
+                # An interrupted trial, or one that failed (often the machine's fault: a dead worker or raylet): go
+                # on from its last checkpoint, which gives exactly the uninterrupted run's result. A machine error
+                # (OSError, MemoryError) propagates: the trial fails, its checkpoint is kept.
+                overrides = {k: config_dict[k] for k in ("total_steps", "device", "tensorboard")}
+                try:
+                    trainer = Trainer.resume(run_dir, overrides={**overrides, "progress": False}, lock=lock)
+                except CheckpointError as exc:
+                    log.warning("trial %s: cannot resume (%s); starting it again", run_dir.name, exc)
+            if trainer is None:
+                if any(p.name not in (".lock", STATUS_FILE) for p in run_dir.iterdir()):
+                    _discard(run_dir)  # no usable checkpoint: start it again (the old files are kept aside)
+                    fresh = RunDirLock(run_dir)  # the new folder's lock, taken before the moved one is let go
+                    lock.release()
+                    lock = fresh
+                trainer = Trainer(TrainConfig.from_dict(config_dict), lock=lock)
+            row = trainer.train()
+            record = {"status": "finished", "final": {k: v for k, v in row.items() if isinstance(v, int | float)}}
+        except Interrupted as exc:  # the sweep was stopped (ray.cancel): a checkpoint at this step was written
+            record = {"status": "interrupted", "env_steps": exc.env_steps}
+        except Exception as exc:  # a failed trial is reported; the sweep goes on
+            record = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+        record["wall_s"] = time.time() - t0
+        run_dir.mkdir(parents=True, exist_ok=True)
+        files.write_json(run_dir / STATUS_FILE, record)
+    finally:
+        lock.release()
+    return record
+
+
+def _discard(run_dir: Path) -> Path:
+    """Move a trial directory to ``<sweep_dir>/.discarded/<name>-<time>`` (reports skip dot folders)."""
+    target = run_dir.parent / ".discarded" / f"{run_dir.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    k = 1
+    while target.exists():
+        k += 1
+        target = target.with_name(f"{run_dir.name}-{time.strftime('%Y%m%d-%H%M%S')}-{k}")
+    shutil.move(str(run_dir), str(target))
+    log.warning("trial %s: old files moved to %s", run_dir.name, target)
+    return target
+
+
+def _init_ray(address: str | None) -> None:
+    """``ray.init`` for a sweep: connect to the cluster at ``address`` (or ``RAY_ADDRESS``), else start a local
+    Ray instance that listens on 127.0.0.1 only. Ray has no authentication, and a local sweep needs no network.
+
+    Ray binds every server (GCS, raylet: node and object manager, workers, runtime-env and dashboard agents,
+    metrics) to loopback only when the node's IP is loopback. ``ray.init`` turns ``_node_ip_address="127.0.0.1"``
+    back into the machine's address unless ``ray._private.ray_constants.ENABLE_RAY_CLUSTER`` is false (Ray's
+    setting on macOS and Windows; ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, read when ray is first imported), so it
+    is made false for this call only. tests/test_sweep_network.py checks every listening socket.
+    """
+    import ray
+    from ray._private import ray_constants
+
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    options = dict(include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
+    if address is None:
+        address = os.environ.get("RAY_ADDRESS") or None  # as ray.init itself reads it
+    if address not in (None, "local"):
+        ray.init(address=address, **options)
+        return
+    cluster = ray_constants.ENABLE_RAY_CLUSTER
+    ray_constants.ENABLE_RAY_CLUSTER = False
+    try:
+        ray.init(address="local", _node_ip_address="127.0.0.1", **options)
+    finally:
+        ray_constants.ENABLE_RAY_CLUSTER = cluster
+
+
+def run_sweep(
+    spec: SweepSpec, address: str | None = None, dry_run: bool = False, results: dict[str, dict] | None = None
+) -> dict[str, dict]:
+    """Run every unfinished trial of ``spec`` on Ray; returns ``{trial: status record}`` (also filled into
+    ``results`` as trials end, so a caller still has them when an interrupt propagates)."""
+    trials = grid(spec)
+    existing = {name: check_existing(name, cfg) for name, cfg in trials}  # ValueError before anything runs
+    sweep_dir = Path(spec.sweep_dir)
+    todo = [(n, c) for n, c in trials if trial_status(Path(c.run_dir)) != "finished" or existing[n] == "longer"]
+    todo_names = {n for n, _ in todo}
+    results = {} if results is None else results
+    results.update({n: {"status": "finished", "skipped": True} for n, _ in trials if n not in todo_names})
+    log.info("sweep %s: %d trials, %d finished, %d to run", sweep_dir, len(trials), len(results), len(todo))
+    for name, cfg in todo:
+        results[name] = {"status": trial_status(Path(cfg.run_dir))}
+        if existing[name] == "longer":
+            results[name]["note"] = f"(runs on to total_steps={cfg.total_steps})"
+    if dry_run or not todo:
+        return results
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    files.write_json(sweep_dir / "sweep.json", dataclasses.asdict(spec))
+    import ray
+
+    handlers = _signal_handlers()
+    _init_ray(address)
+    _restore_signal_handlers(handlers)  # ray.init sets its own SIGTERM handler (sys.exit), over main()'s
+    remote = ray.remote(num_cpus=spec.cpus_per_trial)(run_trial)
+    futures = {remote.remote(cfg.to_dict(), spec.cpus_per_trial): name for name, cfg in todo}
+    pending = list(futures)
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            name = futures[done[0]]
+            try:
+                record = ray.get(done[0])
+            except Exception as exc:  # the task itself died (worker crash)
+                record = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+                if trial_status(sweep_dir / name) == "finished":  # it died after recording its result
+                    record = json.loads((sweep_dir / name / STATUS_FILE).read_text())
+                else:
+                    files.write_json(sweep_dir / name / STATUS_FILE, record)
+            results[name] = record
+            log.info("trial %s: %s %s", name, record["status"], record.get("error", ""))
+    except KeyboardInterrupt:
+        # Ask the running trials to stop: ray.cancel raises the interrupt in each task's worker, where the trainer
+        # (ebeac.interrupt) writes a checkpoint at its current step and the trial records "interrupted". Trials not
+        # started yet are dropped. One still running after STOP_GRACE_S is killed (it loses the segment since its
+        # last checkpoint, as a dead worker would).
+        for future in pending:
+            ray.cancel(future, force=False)
+        _, late = ray.wait(pending, num_returns=len(pending), timeout=STOP_GRACE_S)
+        for future in late:
+            ray.cancel(future, force=True)
+        for future in pending:
+            name = futures[future]
+            results[name] = _read_record(sweep_dir / name) or {"status": "interrupted"}
+        raise
+    finally:
+        ray.shutdown()
+    return results
+
+
+def _signal_handlers() -> dict[int, Any]:
+    return {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+
+def _restore_signal_handlers(handlers: dict[int, Any]) -> None:
+    """Put back the Python handlers of SIGINT/SIGTERM (main thread only; Python-level and C-level alike)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for sig, handler in handlers.items():
+        if handler is not None:
+            signal.signal(sig, handler)
+
+
+STOP_GRACE_S = 120.0
+"""Seconds an interrupted sweep waits for its running trials to write their checkpoints before killing them."""
+
+
+def _read_record(run_dir: Path) -> dict[str, Any] | None:
+    try:
+        record = json.loads((run_dir / STATUS_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    return record if isinstance(record, dict) else None

@@ -1,5 +1,5 @@
-"""PyTorch learners for EBE-AC (Kim et al.), SAC (Haarnoja et al. 2018b) and the DIAYN add-on (Eysenbach 2019);
-training, evaluation, sweeps and reports.
+"""PyTorch learners for EBE-AC (Kim et al.), SAC (Haarnoja et al. 2018b), the DIAYN add-on (Eysenbach 2019) and
+CrossQ (Bhatt et al. 2024); training, evaluation, sweeps and reports.
 
 Public API: :class:`TrainConfig`, :class:`Trainer`, :func:`load_agent`, :func:`make_env`.
 
@@ -11,7 +11,7 @@ checks it, with no import cycle, local imports included, and no module over 400 
   ``checkpoint`` (the checkpoint files), ``interrupt`` (Ctrl-C/SIGTERM), ``torch_setup`` (device, threads,
   precision), and the algorithm registry (plain data: every ``--algo`` and what the rest of the package may know
   about it).
-* ``algos/``: the learners (pure losses, networks, optimizer, the ``Learner`` protocol, SAC/EBE-AC/DIAYN).
+* ``algos/``: the learners (pure losses, networks, optimizer, the ``Learner`` protocol, SAC/EBE-AC/DIAYN, CrossQ).
 * ``rollout/``: environments, the replay buffer, the behaviour of Eq. 5 (one collection path) and collector processes.
 * ``eval/``: acting with a trained learner, evaluation episodes, the critic check, recordings, ``ebeac-eval``.
 * ``run/``: the trainer and its parts (run directory and lock, logging, numerics check, resume), ``ebeac-train``,

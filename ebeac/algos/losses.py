@@ -3,6 +3,8 @@
 Paper: Kim et al., "Stochastic Policy Optimization with Heuristic Information for Robot Learning" (EBE-AC).
 SAC: Haarnoja et al. 2018b, "Soft Actor-Critic Algorithms and Applications", arXiv:1812.05905.
 DIAYN: Eysenbach et al. 2019, "Diversity is All You Need", arXiv:1802.06070.
+CrossQ: Bhatt et al. 2024, "CrossQ: Batch Normalization in Deep Reinforcement Learning for Greater Sample Efficiency
+and Simplicity", ICLR 2024 (openreview PczQtTsTIX).
 Shapes: ``B`` batch, ``K`` skills; twin critics give ``q: (2, B)``.
 """
 
@@ -28,6 +30,26 @@ def soft_q_target(
     """
     next_v = min_q_next_target - weight * next_log_pi
     return reward + gamma * (1.0 - terminated) * next_v
+
+
+def crossq_critic_loss(
+    q_joint: Tensor, reward: Tensor, terminated: Tensor, gamma: float, next_log_pi: Tensor, alpha: Tensor
+) -> tuple[Tensor, Info]:
+    """CrossQ's critic loss (Bhatt et al. 2024, Sec. 3): SAC's soft Bellman error (Haarnoja 2018b Eq. 5, with the
+    target of Eq. 3 as :func:`soft_q_target`) with no target network: the bootstrap value is the online critic's own
+    estimate Q_θ(s', a'), a' ~ π(·|s'), under a stop-gradient.
+
+    The critic is evaluated once on the joint batch [(s, a); (s', a')], as the paper prescribes for batch
+    normalisation (its Sec. 3.2: the statistics then cover both the replayed and the policy's actions), so
+    ``q_joint: (2, 2B)`` holds both twins' Q over the B rows of (s, a) then the B rows of (s', a'). ``reward,
+    terminated, next_log_pi: (B,)``; ``alpha`` a detached scalar tensor. Returns the loss of :func:`critic_loss`
+    (summed over the twins) and its info.
+    """
+    b = q_joint.shape[-1] // 2
+    q, q_next = q_joint[..., :b], q_joint[..., b:].detach()
+    min_q_next = q_next.min(dim=-2).values
+    target = soft_q_target(reward, terminated, gamma, min_q_next, next_log_pi, alpha)
+    return critic_loss(q, target)
 
 
 def critic_loss(q: Tensor, target: Tensor) -> tuple[Tensor, Info]:

@@ -76,3 +76,4 @@ register(AlgoSpec("diayn", lambda eps, lam: _diayn("DIAYN", lam), False, True, 0
 register(
     AlgoSpec("ebeac-diayn", lambda eps, lam: _diayn(f"EBE-AC({eps:g})+DIAYN", lam), True, True, 0.2, _HEADLINE, _FAMILY)
 )
+register(AlgoSpec("crossq", lambda eps, lam: "CrossQ", False, False, 0.0, _HEADLINE, "ebeac.algos.crossq:CrossQ"))

@@ -1,10 +1,13 @@
 """Cross-check of ``--algo crossq`` against sb3-contrib's CrossQ on Pendulum-v1: same settings, 3 seeds each.
 
-    python benchmarks/crossq_pendulum.py [--seeds 0,1,2] [--steps 10000] [--out results/crossq_pendulum.json]
+    python benchmarks/crossq_pendulum.py [--seeds 0,1,2] [--steps 6000] [--hidden 64] [--out FILE.json]
+    python benchmarks/crossq_pendulum.py --seeds 1 --out s1.json ...     # one seed per process, side by side
+    python benchmarks/crossq_pendulum.py --merge s0.json s1.json s2.json --out results/crossq_pendulum.json
 
 Both learners get the same budget and hyperparameters (the paper's learning rate 1e-3, Adam β1 0.5, policy delay 3,
 batch 256, γ 0.99, 1,000 warm-up steps, α starting at 1 with target entropy −dim(A), actor and twin critic of two
-256-unit layers: narrower critics than the paper's 2048, for CPU time), one torch thread, and are evaluated alike:
+``--hidden``-unit layers: far narrower critics than the paper's 2048, for CPU time), one torch thread, and are
+evaluated alike:
 10 deterministic episodes reset with seeds ``seed + 10**6 + k`` (this project's evaluation seeds), at every quarter
 of the budget. sb3-contrib's CrossQ also batch-normalises its actor; ours renormalises the actor's input only.
 
@@ -31,7 +34,7 @@ AGREE = 150.0
 """The largest difference of the two implementations' mean final returns that counts as agreement."""
 EVAL_EPISODES = 10
 EVAL_SEED_OFFSET = 10**6
-COMMON = dict(lr=1e-3, batch_size=256, gamma=0.99, learning_starts=1000, hidden=256, depth=2)
+COMMON = dict(lr=1e-3, batch_size=256, gamma=0.99, learning_starts=1000, hidden=64, depth=2)
 
 
 def ours(seed: int, steps: int) -> tuple[list[tuple[int, float]], float]:
@@ -97,38 +100,53 @@ def sb3(seed: int, steps: int) -> tuple[list[tuple[int, float]], float]:
     return curve, time.perf_counter() - t0
 
 
+def verdict(out: dict) -> None:
+    """Fill ``out["verdict"]`` from the final returns of both implementations, and print it."""
+    seeds = out["seeds"]
+    finals = {name: [out[name][str(s)]["final"] for s in seeds] for name in ("ours", "sb3")}
+    learned = all(f > LEARNED for f in finals["ours"] + finals["sb3"])
+    gap = abs(float(np.mean(finals["ours"])) - float(np.mean(finals["sb3"])))
+    out["verdict"] = {"both_learn": learned, "mean_final_gap": round(gap, 1), "agree": learned and gap <= AGREE}
+    for name in ("ours", "sb3"):
+        seeds_text = ", ".join(f"{f:.1f}" for f in finals[name])
+        print(f"{name:4s} final mean {np.mean(finals[name]):8.1f}  (seeds: {seeds_text})")
+    print(f"both learn: {learned}; gap of the means {gap:.1f} (band {AGREE:g}): agree = {out['verdict']['agree']}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", default="0,1,2")
-    parser.add_argument("--steps", type=int, default=10_000)
+    parser.add_argument("--steps", type=int, default=6_000)
+    parser.add_argument("--hidden", type=int, default=COMMON["hidden"], help="width of every layer of both learners")
     parser.add_argument("--which", default="ours,sb3", help="ours, sb3 or both")
+    parser.add_argument("--merge", nargs="+", metavar="JSON", help="combine the outputs of one-seed runs")
     parser.add_argument("--out", default=None, help="also write the JSON here")
     args = parser.parse_args(argv)
-    seeds = [int(s) for s in args.seeds.split(",")]
-    runners = {"ours": ours, "sb3": sb3}
-    out: dict = {"steps": args.steps, "seeds": seeds, "settings": COMMON, "band": {"learned": LEARNED, "agree": AGREE}}
-    out["cpu"] = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if "model name" in ln), "?")
-    out["python"] = platform.python_version()
-    for name in args.which.split(","):
-        out[name] = {}
-        for seed in seeds:
-            curve, wall = runners[name](seed, args.steps)
-            out[name][str(seed)] = {"curve": curve, "final": curve[-1][1], "wall_s": round(wall, 1)}
-            print(f"{name:4s} seed {seed}: " + "  ".join(f"{s}: {r:8.1f}" for s, r in curve) + f"  ({wall:.0f} s)")
-            sys.stdout.flush()
-    if "ours" in out and "sb3" in out:
-        finals = {name: [out[name][str(s)]["final"] for s in seeds] for name in ("ours", "sb3")}
-        learned = all(f > LEARNED for f in finals["ours"] + finals["sb3"])
-        gap = abs(float(np.mean(finals["ours"])) - float(np.mean(finals["sb3"])))
-        out["verdict"] = {"both_learn": learned, "mean_final_gap": round(gap, 1), "agree": learned and gap <= AGREE}
+    if args.merge:
+        parts = [json.loads(Path(f).read_text()) for f in args.merge]
+        out = {k: v for k, v in parts[0].items() if k not in ("ours", "sb3", "verdict")}
+        out["seeds"] = [s for part in parts for s in part["seeds"]]
         for name in ("ours", "sb3"):
-            seeds_text = ", ".join(f"{f:.1f}" for f in finals[name])
-            print(f"{name:4s} final mean {np.mean(finals[name]):8.1f}  (seeds: {seeds_text})")
-        print(f"both learn: {learned}; gap of the means {gap:.1f} (band {AGREE:g}): agree = {out['verdict']['agree']}")
-    text = json.dumps(out)
+            out[name] = {k: v for part in parts for k, v in part.get(name, {}).items()}
+    else:
+        COMMON["hidden"] = args.hidden
+        seeds = [int(s) for s in args.seeds.split(",")]
+        runners = {"ours": ours, "sb3": sb3}
+        out = {"steps": args.steps, "seeds": seeds, "settings": COMMON, "band": {"learned": LEARNED, "agree": AGREE}}
+        out["cpu"] = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if "model name" in ln), "?")
+        out["python"] = platform.python_version()
+        for name in args.which.split(","):
+            out[name] = {}
+            for seed in seeds:
+                curve, wall = runners[name](seed, args.steps)
+                out[name][str(seed)] = {"curve": curve, "final": curve[-1][1], "wall_s": round(wall, 1)}
+                print(f"{name:4s} seed {seed}: " + "  ".join(f"{s}: {r:8.1f}" for s, r in curve) + f"  ({wall:.0f} s)")
+                sys.stdout.flush()
+    if "ours" in out and "sb3" in out:
+        verdict(out)
     if args.out:
         Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
-    print(text)
+    print(json.dumps(out))
     return 0
 
 

@@ -59,7 +59,7 @@ def run_one(algo, seed, args, extra) -> dict:
         cmd += ["--max-steps", str(args.max_steps), "--sb3-utd", str(args.sb3_utd)]
         cmd += ["--eval-every", str(args.eval_every), "--eval-episodes", str(args.eval_episodes)]
     else:
-        cmd = [sys.executable, "-m", "ebeac.cli", "--algo", algo, "--seed", str(seed), "--env", args.env]
+        cmd = [sys.executable, "-m", "ebeac.run.cli", "--algo", algo, "--seed", str(seed), "--env", args.env]
         cmd += ["--eval-every", str(args.eval_every), "--eval-episodes", str(args.eval_episodes)]
         cmd += ["--total-steps", str(args.max_steps), "--run-dir", str(run_dir), "--no-progress", *extra]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -79,9 +79,13 @@ class _Collector:
         self.env.close()
 
 
-def _serve(conn: Connection, config_dict: dict[str, Any]) -> None:
+def _serve(conn: Connection, config_dict: dict[str, Any], trainer_end: Connection | None = None) -> None:
     collector = None
     ignore_stop_signals()  # the trainer decides when to stop (ebeac.interrupt); it closes the pipe
+    if trainer_end is not None:
+        # The fork copied the trainer's end of this pipe: close it here, so that the pipe reaches EOF (and this
+        # process exits) when the trainer dies without closing it (kill -9, a forced Ray cancel).
+        trainer_end.close()
     try:
         torch.set_num_threads(1)
         config = TrainConfig.from_dict(config_dict)
@@ -125,7 +129,7 @@ class CollectorPool:
         try:
             for _ in range(n):
                 parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_serve, args=(child, config.to_dict()), daemon=True)
+                proc = ctx.Process(target=_serve, args=(child, config.to_dict(), parent), daemon=True)
                 proc.start()
                 child.close()
                 self.conns.append(parent)

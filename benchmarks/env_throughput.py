@@ -26,6 +26,8 @@ import time
 
 import gymnasium as gym
 
+from ebeac.machine import cpu_model
+
 DEFAULT_HEURISTICS = "distance,alignment,grasp"
 """The ``*_heuristics`` case wraps the env in ``heuristics.HeuristicObservation(env, DEFAULT_HEURISTICS)``."""
 
@@ -73,19 +75,6 @@ def vector(env_id, steps, workers=2, heuristics=None, **kwargs) -> float:
     rate = n * workers / (time.perf_counter() - t0)
     envs.close()
     return rate
-
-
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    import platform
-
-    return platform.processor() or "unknown"
 
 
 def main() -> None:

@@ -17,16 +17,10 @@ import time
 from pathlib import Path
 
 from ebeac.config import TrainConfig
+from ebeac.machine import cpu_model
 from ebeac.run.trainer import Trainer
 
 CASES = [("sac", 0), ("ebeac", 0), ("ebeac", 2)]
-
-
-def cpu_name() -> str:
-    for line in open("/proc/cpuinfo"):
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return "unknown"
 
 
 def main() -> None:
@@ -59,7 +53,7 @@ def main() -> None:
                 wall = time.perf_counter() - t0
                 runs.append(dict(algo=algo, collectors=collectors, seed=seed, curve=curve, wall_s=round(wall, 1)))
                 print(algo, collectors, seed, curve, f"{wall:.0f} s", flush=True)
-    print(json.dumps({"cpu": cpu_name(), "runs": runs}))
+    print(json.dumps({"cpu": cpu_model(), "runs": runs}))
 
 
 if __name__ == "__main__":

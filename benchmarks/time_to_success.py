@@ -34,6 +34,8 @@ import sys
 import time
 from pathlib import Path
 
+from ebeac.machine import cpu_model
+
 
 def _rows(path: Path) -> list[dict]:
     if not path.exists():
@@ -187,7 +189,7 @@ def main() -> None:
             print(r, flush=True)
             results.append(r)
     summary = {
-        "cpu": _cpu(),
+        "cpu": cpu_model(),
         "env": args.env,
         "threshold": args.threshold,
         "cap_minutes": args.cap_minutes,
@@ -195,14 +197,6 @@ def main() -> None:
         "runs": results,
     }
     print(json.dumps(summary))
-
-
-def _cpu() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            return next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), "unknown")
-    except OSError:
-        return "unknown"
 
 
 if __name__ == "__main__":

@@ -21,6 +21,8 @@ import statistics
 import tempfile
 from pathlib import Path
 
+from ebeac.machine import cpu_model
+
 
 def one(
     algo: str, env: str, utd: float, mode: str, precision: str, warmup: int, steps: int, out: Path, threads: int = 1
@@ -72,7 +74,7 @@ def main() -> None:
                 result = one(args.algo, args.env, utd, mode, precision, args.warmup, args.steps, out, k)
                 rates.setdefault(name, []).append(result)
                 print(name, json.dumps({k: round(v, 1) for k, v in result.items()}), flush=True)
-    summary: dict = {"algo": args.algo, "env": args.env, "steps": args.steps, "rounds": args.rounds, "cpu": _cpu(),
+    summary: dict = {"algo": args.algo, "env": args.env, "steps": args.steps, "rounds": args.rounds, "cpu": cpu_model(),
                      "settings": {}}  # fmt: skip
     for name, rs in rates.items():
         summary["settings"][name] = {
@@ -92,14 +94,6 @@ def main() -> None:
 def _name(utd: float, mode: str, precision: str, threads: int) -> str:
     """``utd0.5-collectors1-highest`` (1 learner thread, the default), ``...-t2`` for 2 threads."""
     return f"utd{utd:g}-{mode}-{precision}" + (f"-t{threads}" if threads != 1 else "")
-
-
-def _cpu() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            return next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), "unknown")
-    except OSError:
-        return "unknown"
 
 
 if __name__ == "__main__":

@@ -9,11 +9,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 from dataclasses import dataclass, field
 from typing import Any
 
 from ebeac.algos import registry
+from ebeac.machine import usable_cores
 
 ALGOS: tuple[str, ...] = registry.names()
 """Valid values of :attr:`TrainConfig.algo` (the names in :mod:`ebeac.algos.registry`)."""
@@ -24,11 +24,7 @@ MATMUL_PRECISIONS: tuple[str, ...] = ("highest", "high", "medium")
 
 def _spare_cores() -> int:
     """The cores this process may use, less one for the collector process (at least 1, at most 8)."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        cores = os.cpu_count() or 2
-    return max(1, min(8, cores - 1))
+    return max(1, min(8, usable_cores() - 1))
 
 
 PRESETS: dict[str, dict[str, Any]] = {

@@ -7,21 +7,11 @@ computes exactly what ``highest`` does). A test asserts what holds on the CPU at
 
 from __future__ import annotations
 
-import torch
+from ebeac.machine import bf16_matmul_hardware, cpu_model
 
-
-def bf16_matmul_hardware() -> bool:
-    """Whether ``torch.set_float32_matmul_precision("medium")`` changes CPU matmuls here (AVX512-BF16 or AMX)."""
-    return bool(torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported())
+__all__ = ["bf16_matmul_hardware", "cpu_name"]
 
 
 def cpu_name() -> str:
     """The CPU's model name (``/proc/cpuinfo``), for messages."""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
+    return cpu_model()

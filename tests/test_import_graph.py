@@ -22,8 +22,9 @@ LAYERS = ("base", "algos", "rollout", "eval", "run", "analysis")
 """ebeac's layers in order; a module may import from its own layer and the ones before it (analysis: base only)."""
 BASE_IN_FOLDERS = {"ebeac.algos.registry"}
 """Modules inside a folder that belong to the base layer (plain data that ``ebeac.config`` reads)."""
-TORCH_FREE = {"ebeac.config", "ebeac.errors", "ebeac.files", "ebeac.algos.registry", "ebeac.algos"}
-"""Base modules without torch: the only ones the analysis layer may import."""
+TORCH_FREE = {"ebeac.config", "ebeac.errors", "ebeac.files", "ebeac.machine", "ebeac.algos.registry", "ebeac.algos"}
+"""Base modules without torch at import time (``ebeac.machine`` imports it inside the functions that need it): the
+only ones the analysis layer may import."""
 
 
 def module_name(path: Path) -> str:

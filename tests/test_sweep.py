@@ -215,6 +215,16 @@ def test_ablation_grid_and_dry_run(tmp_path, capsys):
     assert f"0 of {3 * (1 + 2 * n_sets)} trials finished" in out
 
 
+def test_the_grid_is_seed_major_so_a_stopped_sweep_has_balanced_arms(tmp_path):
+    from ebeac.run.sweep_grid import SweepSpec, grid
+
+    spec = SweepSpec(algos=["sac", "ebeac:0.1", "crossq"], heuristics=["distance"], seeds=[2, 0, 1],
+                     config={"env_id": "drake_env/Reach-v0"}, sweep_dir=str(tmp_path))  # fmt: skip
+    names = [name for name, _ in grid(spec)]
+    assert names == ["sac-s0", "ebeac-eps0.1-distance-s0", "crossq-s0", "sac-s1", "ebeac-eps0.1-distance-s1",
+                     "crossq-s1", "sac-s2", "ebeac-eps0.1-distance-s2", "crossq-s2"]  # fmt: skip
+
+
 def _fake_run(root, name, algo, returns, successes, episodes, epsilon=0.1, heuristics="distance"):
     d = root / name
     d.mkdir(parents=True)

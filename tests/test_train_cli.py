@@ -77,6 +77,13 @@ def test_resume_reproduces_uninterrupted_run(fake_heuristics, tmp_path):
     assert len(_rows(full)) == 4
     assert _rows(part) == _rows(full)
     assert json.loads(open(f"{part}/config.json").read())["total_steps"] == 240
+    # machines.csv: one row per start of training, naming the env step it started from and this CPU
+    from ebeac.machine import cpu_model, read_machines
+
+    starts = read_machines(part)
+    assert [int(r["env_steps"]) for r in starts] == [0, 120]
+    assert {r["cpu"] for r in starts} == {cpu_model()} and all(int(r["cores"]) >= 1 for r in starts)
+    assert [int(r["env_steps"]) for r in read_machines(full)] == [0]
 
 
 def test_same_seed_gives_identical_first_200_updates(fake_heuristics, tiny):

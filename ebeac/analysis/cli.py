@@ -34,6 +34,7 @@ from ebeac.analysis.output import replace_atomically, write_csv
 from ebeac.analysis.paper import write_claims
 from ebeac.analysis.runs import EPISODES_FILE, find_runs, finished, group_runs, load_run
 from ebeac.analysis.tables import table_rows, write_table
+from ebeac.machine import MACHINES_FILE
 
 
 def _load(paths, include_unfinished: bool = False, prog: str = "ebeac-report") -> dict:
@@ -61,8 +62,9 @@ def _main(argv, prog: str, action, configure=None) -> int:
     parser.add_argument(
         "--save-trials",
         action="store_true",
-        help="also copy each run's metrics (config.json, metrics.csv, trial.json, and episodes.csv: every training "
-        "episode's return) to OUT/trials/NAME: small files to commit, from which the report can be made again",
+        help="also copy each run's metrics (config.json, metrics.csv, trial.json, machines.csv, and episodes.csv: "
+        "every training episode's return) to OUT/trials/NAME: small files to commit, from which the report can be "
+        "made again",
     )
     parser.add_argument(
         "--include-unfinished",
@@ -95,7 +97,7 @@ def save_trials(groups, folder: Path) -> None:
             src, dst = Path(run.dir), folder / Path(run.dir).name
             if src.resolve() == dst.resolve():
                 continue
-            for name in ("config.json", "metrics.csv", "trial.json"):
+            for name in ("config.json", "metrics.csv", "trial.json", MACHINES_FILE):
                 if (src / name).is_file():
                     data = (src / name).read_bytes()
                     replace_atomically(dst / name, lambda tmp, data=data: tmp.write_bytes(data))

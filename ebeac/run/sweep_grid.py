@@ -72,7 +72,9 @@ def trial_name(algo: str, epsilon: float, heuristic_set: str, seed: int) -> str:
 
 
 def grid(spec: SweepSpec) -> list[tuple[str, TrainConfig]]:
-    """All trials as ``(name, config)``, validated (``ValueError`` with one line on bad input)."""
+    """All trials as ``(name, config)``, validated (``ValueError`` with one line on bad input), seed-major: every
+    grid point's seed 0, then every point's seed 1, ... The sweep submits them in this order, so a sweep stopped
+    part-way (a session's end) has run the same number of seeds of every arm, give or take one."""
     hsets = expand_heuristics(spec.heuristics) if spec.heuristics else []
     trials: dict[str, TrainConfig] = {}
     for token in spec.algos:
@@ -102,7 +104,7 @@ def grid(spec: SweepSpec) -> list[tuple[str, TrainConfig]]:
                 if name in trials and trials[name].to_dict() != cfg.to_dict():
                     raise ValueError(f"two grid points share the trial name {name!r}; make the ε values differ more")
                 trials[name] = cfg
-    return list(trials.items())
+    return sorted(trials.items(), key=lambda item: item[1].seed)  # stable: grid order within a seed
 
 
 _MAY_DIFFER = ("run_dir", "progress", "device", "tensorboard", "total_steps")

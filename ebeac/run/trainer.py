@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from ebeac import checkpoint as checkpoint_module
-from ebeac import files
+from ebeac import files, machine
 from ebeac.algos.learner import make_learner
 from ebeac.config import TrainConfig
 from ebeac.errors import CheckpointError, UserInputError
@@ -196,6 +196,7 @@ class Trainer:
         try:
             self.log = RunLog(self.run_dir, cfg.total_steps, c["env_steps"], self.resumed, self.metric_rows,
                               cfg.tensorboard, cfg.progress)  # fmt: skip
+            machine.record_start(self.run_dir, c["env_steps"])  # which CPU trained which steps
             if self.resumed and c["env_steps"] >= cfg.total_steps:
                 # Nothing left to train: make agent.pt and the records match the checkpoint, report its last row.
                 self._save()

@@ -1,0 +1,80 @@
+"""The machine a run or benchmark ran on: CPU model, cores, bf16 matmul hardware.
+
+Results depend on it (speed everywhere; numerics where ``matmul_precision="medium"`` meets bf16 hardware), so
+every benchmark's JSON and every run's ``machines.csv`` name it. Nothing here imports torch at module level.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import platform
+import time
+from pathlib import Path
+
+MACHINES_FILE = "machines.csv"
+"""A run's record of the machine of each start and resume: one row per (re)start of training."""
+MACHINE_COLUMNS = ("env_steps", "utc", "cpu", "cores", "bf16_matmul", "torch")
+
+
+def cpu_model() -> str:
+    """The CPU's model name from ``/proc/cpuinfo`` (``platform.processor()`` elsewhere), or ``"unknown"``."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity mask), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def bf16_matmul_hardware() -> bool:
+    """Whether ``torch.set_float32_matmul_precision("medium")`` changes CPU matmuls here (AVX512-BF16 or AMX)."""
+    import torch
+
+    return bool(torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported())
+
+
+def describe() -> dict[str, str | int | bool]:
+    """This machine as one record (the columns of ``machines.csv`` but ``env_steps`` and ``utc``)."""
+    import torch
+
+    return {"cpu": cpu_model(), "cores": usable_cores(), "bf16_matmul": bf16_matmul_hardware(),
+            "torch": torch.__version__}  # fmt: skip
+
+
+def record_start(run_dir: Path, env_steps: int) -> None:
+    """Append this machine to ``run_dir/machines.csv`` as the one training from ``env_steps`` on.
+
+    One small append per start; a run killed while writing it loses at most that row (the file is a log, never
+    read back by training)."""
+    row = {"env_steps": env_steps, "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **describe()}
+    path = Path(run_dir) / MACHINES_FILE
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=MACHINE_COLUMNS, lineterminator="\n")
+    if not path.is_file() or path.stat().st_size == 0:
+        writer.writeheader()
+    writer.writerow(row)
+    with open(path, "a", encoding="utf-8") as f:
+        f.write(buf.getvalue())
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def read_machines(run_dir: Path) -> list[dict[str, str]]:
+    """The rows of ``run_dir/machines.csv`` ([] if the run predates it)."""
+    path = Path(run_dir) / MACHINES_FILE
+    if not path.is_file():
+        return []
+    with open(path, encoding="utf-8", newline="") as f:
+        return [row for row in csv.DictReader(f) if row.get("cpu")]

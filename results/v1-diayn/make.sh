@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Remake results/v1-diayn (issue 20 part 2, docs/plans/v1-diayn.md): the DIAYN trials, against part 1's SAC and
+# EBE-AC(0.1) trials cut at 100k steps:  bash results/v1-diayn/make.sh   (after results/v1-main/make.sh)
+set -euo pipefail
+out=results/v1-diayn
+main=results/v1-main/trials
+if [ -d runs/sweeps/v1-diayn ]; then
+    ebeac-report runs/sweeps/v1-diayn --out "$out" --save-trials --include-unfinished --diayn-lambda 0.1 > /dev/null
+fi
+ebeac-report "$out/trials" --out "$out" --diayn-lambda 0.1
+C="EBE-AC(0.2)+DIAYN[λ=0.1] with distance,alignment,grasp"
+E="EBE-AC(0.1) with distance,alignment,grasp"
+D="DIAYN[λ=0.1]"
+trials=("$out/trials" "$main"/sac-s? "$main"/ebeac-eps0.1-*)
+python -m ebeac.analysis.endpoints "${trials[@]}" --budget 100000 --out "$out/primary.md" \
+    --compare "$C" SAC mean_success --compare "$C" "$D" mean_success --compare "$C" "$E" mean_success
+python -m ebeac.analysis.endpoints "${trials[@]}" --budget 100000 --out "$out/secondary.md" \
+    --compare "$C" SAC final_success --compare "$C" "$D" final_success --compare "$C" "$E" final_success \
+    --compare "$C" SAC range2_train --compare "$D" SAC range2_train

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Remake results/v1-main (issue 20 part 1, docs/plans/v1-main.md) from the sweeps (runs/ kept locally) or, without
+# them, from the committed trials:  bash results/v1-main/make.sh
+set -euo pipefail
+out=results/v1-main
+if [ -d runs/sweeps/v1-main ]; then
+    ebeac-report runs/sweeps/v1-main $(ls -d runs/sweeps/v1-main-crossq 2>/dev/null) --out "$out" --save-trials \
+        --include-unfinished > /dev/null   # copies every trial's metrics, finished or not
+fi
+ebeac-report "$out/trials" --out "$out"
+ebeac-plot   "$out/trials" --out "$out"
+E="EBE-AC(0.1) with distance,alignment,grasp"
+python -m ebeac.analysis.endpoints "$out/trials" --out "$out/primary.md" --compare "$E" SAC mean_success
+args=(--compare "$E" SAC range2_train --compare "$E" SAC range3_train --compare "$E" SAC final_success)
+if ls -d "$out"/trials/crossq-* > /dev/null 2>&1; then
+    args+=(--compare "$E" CrossQ mean_success --compare SAC CrossQ mean_success --compare "$E" CrossQ final_success
+           --compare "$E" CrossQ range2_train --compare "$E" CrossQ range3_train)
+fi
+python -m ebeac.analysis.endpoints "$out/trials" --out "$out/secondary.md" "${args[@]}"

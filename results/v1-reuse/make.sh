@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Remake results/v1-reuse (issue 20 part 3, docs/plans/v1-reuse.md) from the sweeps (runs/ kept locally) or, without
+# them, from the committed trials:  bash results/v1-reuse/make.sh
+set -euo pipefail
+D="distance,alignment,grasp"
+for task in pickandplace offcentre; do
+    out=results/v1-reuse/$task
+    if [ -d runs/sweeps/v1-reuse-$task ]; then
+        ebeac-report runs/sweeps/v1-reuse-$task --out "$out" --save-trials --include-unfinished > /dev/null
+    fi
+    ebeac-report "$out/trials" --out "$out"
+    ebeac-plot   "$out/trials" --out "$out"
+    python -m ebeac.analysis.endpoints "$out/trials" --out "$out/primary.md" \
+        --compare "EBE-AC(0.1) with $D" SAC mean_success
+    args=(--compare "EBE-AC(0.1) with $D" SAC final_success --compare "EBE-AC(0.1) with $D" SAC range2_train
+          --compare "EBE-AC(0.1) with $D" SAC range3_train)
+    if [ $task = offcentre ]; then
+        args+=(--compare "EBE-AC(0.1) with $D,com" "EBE-AC(0.1) with $D" mean_success
+               --compare "EBE-AC(0.1) with $D,com" SAC mean_success)
+    fi
+    python -m ebeac.analysis.endpoints "$out/trials" --out "$out/secondary.md" "${args[@]}"
+done
+python -m ebeac.analysis.endpoints results/v1-reuse/*/trials --holm --out results/v1-reuse/primary-holm.md \
+    --compare "EBE-AC(0.1) with $D on PickAndPlace-v1" "SAC on PickAndPlace-v1" mean_success \
+    --compare "EBE-AC(0.1) with $D on OffCentreLift-v1" "SAC on OffCentreLift-v1" mean_success

@@ -37,16 +37,27 @@ class Interrupted(Exception):
         return 128 + self.signum
 
 
+class StopNow(KeyboardInterrupt):
+    """A second signal: stop at once, without a checkpoint at this step (exit status 128 + :attr:`signum`)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"signal {signum} again: stopping without a checkpoint at this step")
+        self.signum = int(signum)
+
+
 class StopRequest:
     """A context manager: inside it, SIGINT/SIGTERM set :attr:`signum` instead of stopping the process.
 
     Only the main thread can install signal handlers; elsewhere (a trainer in a thread) it installs nothing and
     :attr:`signum` stays None. The previous handlers come back on exit. A signal that arrives while a stop is already
-    requested raises ``KeyboardInterrupt`` at once.
+    requested raises :class:`StopNow` at once, unless ``escalate`` is False: a sweep's trial is told to stop twice
+    when a whole process group gets the signal (once by the signal, once by the driver's ``ray.cancel``, which Ray
+    delivers as SIGINT), and its driver escalates on its own (a forced cancel after ``STOP_GRACE_S``).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, escalate: bool = True) -> None:
         self.signum: int | None = None
+        self.escalate = escalate
         self._previous: dict[int, object] = {}
 
     @property
@@ -55,7 +66,10 @@ class StopRequest:
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         if self.signum is not None:
-            raise KeyboardInterrupt(f"signal {signum} again: stopping without a checkpoint at this step")
+            if self.escalate:
+                raise StopNow(signum)
+            log.warning("%s again: already stopping after this step", signal.strsignal(signum))
+            return
         self.signum = signum
         log.warning("%s: stopping after this step, with a checkpoint (again to stop at once)", signal.strsignal(signum))
 

@@ -128,6 +128,67 @@ def test_a_second_signal_stops_at_once_and_the_last_checkpoint_stays(fake_heuris
     assert Trainer.resume(cfg.run_dir).train()["env_steps"] == 200
 
 
+def test_a_second_sigterm_says_sigterm_and_a_sweep_trial_takes_two_signals_as_one(fake_heuristics, tiny):
+    from ebeac.interrupt import StopNow, StopRequest
+
+    cfg = tiny(algo="sac")
+    with pytest.raises(StopNow) as caught:
+        Trainer(cfg, on_update=_signal_at_update(80, signal.SIGTERM, times=2)).train()
+    assert caught.value.signum == signal.SIGTERM and _state(cfg.run_dir)["meta"]["env_steps"] == 100
+    # As in a sweep's trial (StopRequest(escalate=False)): the second signal is not an order to stop at once, and
+    # the stop still writes its checkpoint at the step it stopped at.
+    cfg = tiny(algo="sac")
+    trainer = Trainer(cfg, on_update=_signal_at_update(80, signal.SIGTERM, times=2))
+    trainer.stop = StopRequest(escalate=False)
+    with pytest.raises(Interrupted) as stopped:
+        trainer.train()
+    assert 100 < stopped.value.env_steps < 200 and _state(cfg.run_dir)["meta"]["env_steps"] == stopped.value.env_steps
+
+
+def test_the_command_line_exits_128_plus_the_signal_and_never_prints_a_traceback(monkeypatch, tmp_path, capsys):
+    from ebeac.interrupt import StopNow
+    from ebeac.run import cli
+
+    def stop_now(self):
+        raise StopNow(signal.SIGTERM)
+
+    monkeypatch.setattr(Trainer, "train", stop_now)
+    argv = ["--env", "Pendulum-v1", "--algo", "sac", "--run-dir", str(tmp_path / "a"), "--no-progress"]
+    assert cli.main(argv) == 143
+    assert "stopped at once; resume from the last checkpoint" in capsys.readouterr().err
+
+    def interrupted_init(self, *args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Trainer, "__init__", interrupted_init)
+    assert cli.main(["--env", "Pendulum-v1", "--algo", "sac", "--run-dir", str(tmp_path / "b")]) == 130
+    assert capsys.readouterr().err.strip() == "ebeac-train: interrupted before training started"
+
+
+def test_close_closes_every_part_even_when_one_fails():
+    closed = []
+
+    class Part:
+        def __init__(self, name, fails=False):
+            self.name, self.fails = name, fails
+
+        def close(self):
+            closed.append(self.name)
+            if self.fails:
+                raise OSError(f"{self.name} failed")
+
+    class Lock:
+        def release(self):
+            closed.append("lock")
+
+    trainer = Trainer.__new__(Trainer)  # only the parts close() touches
+    trainer.envs, trainer.pool, trainer.evaluation = Part("envs", True), Part("pool", True), Part("eval")
+    trainer.lock = Lock()
+    with pytest.raises(OSError, match="envs failed"):
+        trainer.close()
+    assert closed == ["envs", "pool", "eval", "lock"] and trainer.pool is None
+
+
 _TRAIN = [sys.executable, "-c", "import sys; from ebeac.run.cli import main; sys.exit(main())"]
 
 

@@ -68,7 +68,9 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
                 break
         else:
             pytest.fail("the first sweep run never got one trial finished and one part-way")
-        os.kill(proc.pid, signal.SIGTERM)  # as a scheduler or `kill` would; handled like Ctrl-C
+        # SIGTERM to the sweep's whole process group, as a scheduler's stop or `kill -- -PGID` sends it: each trial
+        # gets it from the group and again from the driver's cancel, and still checkpoints at its step
+        os.killpg(proc.pid, signal.SIGTERM)
         code = proc.wait(timeout=180)
     finally:
         try:
@@ -213,6 +215,22 @@ def test_ablation_grid_and_dry_run(tmp_path, capsys):
     assert out.count(" new") == 3 * (1 + 2 * n_sets)
     assert "ebeac-diayn-eps0.2-all-s2" in out and "sac-s2" in out
     assert f"0 of {3 * (1 + 2 * n_sets)} trials finished" in out
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_grid_is_checked_exits_with_one_line(tmp_path, capsys, monkeypatch, sig):
+    from ebeac.run import sweep_cli
+
+    def grid_then_signal(spec):
+        os.kill(os.getpid(), sig)  # delivered to the handler main() set: raises in this frame, as in a long check
+        time.sleep(1)
+        raise AssertionError("the signal did not stop the check")
+
+    monkeypatch.setattr(sweep_cli, "grid", grid_then_signal)
+    assert sweep_main(["--algos", "sac", "--sweep-dir", str(tmp_path / "s")]) == 128 + sig
+    err = capsys.readouterr().err
+    assert err.strip() == "ebeac-sweep: interrupted before any trial started" and "Traceback" not in err
+    assert not (tmp_path / "s").exists()
 
 
 def test_the_grid_is_seed_major_so_a_stopped_sweep_has_balanced_arms(tmp_path):

@@ -137,6 +137,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UserInputError, EnvSpecError) as exc:
         print(f"ebeac-train: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C while the envs and learner were being built: nothing was trained
+        print("ebeac-train: interrupted before training started", file=sys.stderr)
+        return 130
     from tqdm.contrib.logging import logging_redirect_tqdm
 
     print(f"run dir: {trainer.run_dir}", flush=True)
@@ -149,13 +152,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Interrupted as exc:
         print(exc, file=sys.stderr)
         return exc.exit_status
-    except KeyboardInterrupt:  # a second Ctrl-C before the checkpoint was written
+    except KeyboardInterrupt as exc:  # a second signal before the checkpoint was written
         print(
             f"ebeac-train: stopped at once; resume from the last checkpoint with: ebeac-train --resume "
             f"{trainer.run_dir}",
             file=sys.stderr,
         )
-        return 130
+        return 128 + int(getattr(exc, "signum", 2))  # 130 for SIGINT, 143 for SIGTERM
     if row:
         print(
             f"done: env_steps={row['env_steps']} headline success={row.get('eval_headline_success', float('nan')):.2f} "

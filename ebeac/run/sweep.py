@@ -42,7 +42,7 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
     """Train (or resume) one trial; returns its status record. Runs inside a Ray task."""
     import torch
 
-    from ebeac.interrupt import Interrupted
+    from ebeac.interrupt import Interrupted, StopRequest
     from ebeac.run.rundir import RunDirInUse, RunDirLock
     from ebeac.run.trainer import Trainer
 
@@ -73,6 +73,7 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
                     lock.release()
                     lock = fresh
                 trainer = Trainer(TrainConfig.from_dict(config_dict), lock=lock)
+            trainer.stop = StopRequest(escalate=False)  # the stop signal and the driver's cancel: one request
             row = trainer.train()
             record = {"status": "finished", "final": {k: v for k, v in row.items() if isinstance(v, int | float)}}
         except Interrupted as exc:  # the sweep was stopped (ray.cancel): a checkpoint at this step was written

@@ -158,6 +158,9 @@ def main(argv: list[str] | None = None) -> int:
         previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         return _run(args)
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM while the grid was being checked: nothing had started
+        print("ebeac-sweep: interrupted before any trial started", file=sys.stderr)
+        return 128 + int(getattr(exc, "signum", _RECEIVED[-1] if _RECEIVED else signal.SIGINT))
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

@@ -381,16 +381,19 @@ class Trainer:
         self.close()
 
     def close(self) -> None:
-        try:
-            if self.envs is not None:
-                self.envs.close()
-            if self.pool is not None:
-                self.pool.close()
-                self.pool = None
-            evaluation = getattr(self, "evaluation", None)
-            if evaluation is not None:
-                evaluation.close()
-        finally:
-            lock = getattr(self, "lock", None)
-            if lock is not None and getattr(self, "_owns_lock", True):
-                lock.release()
+        """Close the training envs, the collectors and the evaluation envs, each even if one before it fails (the
+        first failure is raised after), then release the run directory's lock."""
+        errors: list[BaseException] = []
+        for name in ("envs", "pool", "evaluation"):
+            part = getattr(self, name, None)
+            try:
+                if part is not None:
+                    part.close()
+            except BaseException as exc:  # noqa: BLE001 - re-raised below, after the others are closed
+                errors.append(exc)
+        self.pool = None
+        lock = getattr(self, "lock", None)
+        if lock is not None and getattr(self, "_owns_lock", True):
+            lock.release()
+        if errors:
+            raise errors[0]

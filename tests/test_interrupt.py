@@ -92,6 +92,11 @@ def test_a_signal_mid_segment_checkpoints_that_step_and_the_resume_goes_on_from_
     assert [r["updates"] for r in rows] == [r["updates"] for r in ref_rows]  # UTD accounting carried over exactly
     final = _state(cfg.run_dir)
     assert final["trainer"]["segment_tally"] is None
+    # The resumed segment's row covers the whole segment (steps 100-200): the saved tally's steps before n count in
+    # it. pi_z_fraction is exact from the buffer's m column: over all 100 steps, not over the 200 - n after n.
+    m = final["buffer"]["rows"]["m"].numpy().ravel()
+    assert tally["m_total"] == m[100:n].sum()
+    assert float(rows[1]["pi_z_fraction"]) == pytest.approx(m[100:200].sum() / 100, abs=1e-12)
     # The episode in progress at n was cut: the resumed run's step n begins a new episode (CountEnv's t = 0), reset
     # with a seed of its own, so from there on the transitions are not the uninterrupted run's.
     s, ref_s = final["buffer"]["rows"]["s"].numpy(), ref["buffer"]["rows"]["s"].numpy()

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 
 import gymnasium as gym
 import numpy as np
@@ -335,3 +336,19 @@ def dist(obs: np.ndarray, a: slice, b: slice | np.ndarray) -> float:
     """Euclidean distance between two observed points (``b`` a slice of ``obs`` or a point), m."""
     d = obs[a] - (obs[b] if isinstance(b, slice) else b)
     return float(np.sqrt(d @ d))
+
+
+def place_reward(placed: bool, grasped: bool, to_goal_m: float, tcp_to_object_m: float, success: bool, bonus: float):
+    """The staged reward of the tasks that set an object down (Pick-and-Place, Stack): 1 per step once placed, else
+    ``0.5 + 0.4 (1 - tanh(5 d(object, goal)))`` while held, else ``-0.1 - d(tcp, object)``; plus ``bonus`` on
+    success. Returns ``(reward, parts)`` with the parts as ``info``'s ``reward_*``."""
+    r_reach = r_grasp = r_place = 0.0
+    if placed:
+        r_place = 1.0
+    elif grasped:
+        r_grasp = 0.5 + 0.4 * (1.0 - math.tanh(5.0 * to_goal_m))
+    else:
+        r_reach = -0.1 - tcp_to_object_m
+    r_success = bonus if success else 0.0
+    parts = {"reward_reach": r_reach, "reward_grasp": r_grasp, "reward_place": r_place, "reward_success": r_success}
+    return r_reach + r_grasp + r_place + r_success, parts

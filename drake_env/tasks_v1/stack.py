@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..objects import ObjectSpec
-from ..task_env import OBJECT_XY_HIGH, OBJECT_XY_LOW, Binding, TaskEnv, dist, xy_apart
+from ..task_env import OBJECT_XY_HIGH, OBJECT_XY_LOW, Binding, TaskEnv, dist, place_reward, xy_apart
 
 A = ObjectSpec("A", size=(0.04, 0.04, 0.04), mass=0.1, friction=1.0, colour=(0.85, 0.15, 0.15, 1.0))
 B = ObjectSpec("B", size=(0.05, 0.05, 0.05), mass=0.3, friction=1.0, colour=(0.15, 0.3, 0.85, 1.0))
@@ -83,13 +83,5 @@ class StackV1(TaskEnv):
         }
 
     def compute_dense_reward(self, obs, ev):
-        r_reach = r_grasp = r_place = 0.0
-        if ev["is_stacked"]:
-            r_place = 1.0
-        elif ev["is_grasped"]:
-            r_grasp = 0.5 + 0.4 * (1.0 - math.tanh(5.0 * ev["a_to_goal_m"]))
-        else:
-            r_reach = -0.1 - ev["tcp_to_a_m"]
-        r_success = self.success_bonus if ev["is_success"] else 0.0
-        parts = {"reward_reach": r_reach, "reward_grasp": r_grasp, "reward_place": r_place, "reward_success": r_success}
-        return r_reach + r_grasp + r_place + r_success, parts
+        return place_reward(ev["is_stacked"], ev["is_grasped"], ev["a_to_goal_m"], ev["tcp_to_a_m"], ev["is_success"],
+                            self.success_bonus)  # fmt: skip

@@ -5,13 +5,14 @@ inside a Ray task (``num_cpus = cpus_per_trial``). A local Ray instance is start
 ``--address`` connects to an existing cluster (the sweep directory must then be on storage every node
 sees, and the package installed on every node).
 
-Resume: a finished trial has ``trial.json`` with ``"status": "finished"`` and is skipped when the same
-sweep runs again; an unfinished trial with a checkpoint resumes from it (``Trainer.resume``, exact on
-CPU), one without a checkpoint starts again. A trial that fails is recorded (``"status": "failed"`` and
-the error) and reported; the others go on, and the next run of the sweep retries it, from its last checkpoint
-if it has one (a readable one; else from the start: a trial whose checkpoint is corrupt is moved to
-``<sweep_dir>/.discarded/`` first, never deleted). An existing trial must have the grid's configuration: rerunning
-a sweep with other settings for the same trial directories stops with an error naming the keys, except
+Resume: a finished trial has ``trial.json`` with ``"status": "finished"`` and is skipped when the same sweep runs
+again; an unfinished trial with a checkpoint resumes from it (``Trainer.resume``, exact on CPU), one without a
+checkpoint starts again. A trial whose worker or node dies is rerun by Ray (:data:`TRIAL_MAX_RETRIES`), on any node
+with a free CPU, the same way: from its last checkpoint. A trial that fails is recorded (``"status": "failed"`` and
+the error) and reported; the others go on, and the next run of the sweep retries it, from its last checkpoint if it
+has one (a readable one; else from the start: a trial whose checkpoint is corrupt is moved to
+``<sweep_dir>/.discarded/`` first, never deleted). An existing trial must have the grid's configuration: rerunning a
+sweep with other settings for the same trial directories stops with an error naming the keys, except
 ``total_steps``, which may grow (finished trials then continue from their last checkpoint to the new total).
 
 The grid is :mod:`ebeac.run.sweep_grid`'s; the command line :mod:`ebeac.run.sweep_cli`'s.
@@ -109,6 +110,10 @@ def _init_ray(address: str | None) -> None:
     back into the machine's address unless ``ray._private.ray_constants.ENABLE_RAY_CLUSTER`` is false (Ray's
     setting on macOS and Windows; ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, read when ray is first imported), so it
     is made false for this call only. tests/test_sweep_network.py checks every listening socket.
+
+    It is made false also to join a cluster at a loopback ``address`` (``127.0.0.1:PORT``: nodes that all run on
+    this machine with node IP 127.0.0.1, as in tests/test_cluster_node_loss.py): Ray would otherwise turn that
+    address into the machine's own IP, where a loopback-only GCS does not listen, and the driver would wait forever.
     """
     import ray
     from ray._private import ray_constants
@@ -117,15 +122,33 @@ def _init_ray(address: str | None) -> None:
     options = dict(include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
     if address is None:
         address = os.environ.get("RAY_ADDRESS") or None  # as ray.init itself reads it
-    if address not in (None, "local"):
+    if address not in (None, "local") and not _is_loopback_address(address):
         ray.init(address=address, **options)
         return
+    local = address in (None, "local")
     cluster = ray_constants.ENABLE_RAY_CLUSTER
     ray_constants.ENABLE_RAY_CLUSTER = False
     try:
-        ray.init(address="local", _node_ip_address="127.0.0.1", **options)
+        if local:
+            ray.init(address="local", _node_ip_address="127.0.0.1", **options)
+        else:  # the driver takes the IP of the node it attaches to (the head): 127.0.0.1 for a loopback cluster
+            ray.init(address=address, **options)
     finally:
         ray_constants.ENABLE_RAY_CLUSTER = cluster
+
+
+def _is_loopback_address(address: str) -> bool:
+    """``127.0.0.1:6379``, ``localhost:6379``, ``[::1]:6379``: a cluster on this machine's loopback interface."""
+    import ipaddress
+
+    for host in (address, address.rpartition(":")[0].strip("[]")):
+        if host == "localhost":
+            return True
+        try:
+            return ipaddress.ip_address(host).is_loopback
+        except ValueError:
+            continue
+    return False
 
 
 def run_sweep(
@@ -154,7 +177,7 @@ def run_sweep(
     handlers = _signal_handlers()
     _init_ray(address)
     _restore_signal_handlers(handlers)  # ray.init sets its own SIGTERM handler (sys.exit), over main()'s
-    remote = ray.remote(num_cpus=spec.cpus_per_trial)(run_trial)
+    remote = ray.remote(num_cpus=spec.cpus_per_trial, max_retries=TRIAL_MAX_RETRIES, retry_exceptions=False)(run_trial)
     futures = {remote.remote(cfg.to_dict(), spec.cpus_per_trial): name for name, cfg in todo}
     pending = list(futures)
     try:
@@ -202,6 +225,13 @@ def _restore_signal_handlers(handlers: dict[int, Any]) -> None:
         if handler is not None:
             signal.signal(sig, handler)
 
+
+TRIAL_MAX_RETRIES = 3
+"""Times Ray reruns a trial whose worker process or node died (a system failure: the worker was killed, the node
+lost; Ray's own default, made explicit so ``RAY_TASK_MAX_RETRIES`` does not change it). The rerun resumes from the
+trial's last checkpoint, so its result is that of an uninterrupted run (tests/test_cluster_node_loss.py). An
+exception in the trial is not retried (``retry_exceptions=False``): it is recorded as ``failed``; nor is a trial
+cancelled by a stopped sweep (Ray never retries a cancelled task)."""
 
 STOP_GRACE_S = 120.0
 """Seconds an interrupted sweep waits for its running trials to write their checkpoints before killing them."""

@@ -7,8 +7,9 @@ import socket
 import threading
 
 import psutil
+import pytest
 
-from ebeac.run.sweep import _init_ray
+from ebeac.run.sweep import _init_ray, _is_loopback_address
 from ebeac.run.sweep_cli import main as sweep_main
 
 
@@ -83,10 +84,22 @@ def test_a_cluster_address_is_passed_on_unchanged(monkeypatch):
     _init_ray(None)
     monkeypatch.setenv("RAY_ADDRESS", "local")
     _init_ray(None)
+    monkeypatch.delenv("RAY_ADDRESS")
+    _init_ray("127.0.0.1:6379")  # a cluster on this machine's loopback (tests/test_cluster_node_loss.py)
     common = dict(include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
     assert calls == [
         (dict(address="10.1.2.3:6379", **common), before),
         (dict(address="10.1.2.4:6379", **common), before),
         (dict(address="local", _node_ip_address="127.0.0.1", **common), False),
+        (dict(address="127.0.0.1:6379", **common), False),  # kept on loopback: not turned into the machine's IP
     ]
     assert ray_constants.ENABLE_RAY_CLUSTER == before
+
+
+@pytest.mark.parametrize(
+    "address, loopback",
+    [("127.0.0.1:6379", True), ("localhost:6379", True), ("[::1]:6379", True), ("127.0.0.2:1", True),
+     ("10.1.2.3:6379", False), ("head-node:6379", False), ("auto", False), ("ray://127.0.0.1:10001", False)],
+)  # fmt: skip
+def test_loopback_cluster_addresses_are_recognised(address, loopback):
+    assert _is_loopback_address(address) is loopback

@@ -11,7 +11,8 @@ The test fails if the trial is recorded ``failed`` or never finishes (Ray did no
 take the run directory's lock), if it was started over instead of resumed (the rows written before the kill, their
 wall-clock times included, would not survive), if the resumed run's metrics differ in any column but the timing
 ones from an uninterrupted run of the same configuration (resume not exact), if the kill did not land mid-trial, or
-if any process of the cluster or the sweep listens on an address other than loopback.
+if any process of the cluster or the sweep listens on an address other than loopback. (With ``TRIAL_MAX_RETRIES = 0``
+it fails at once: the driver records the trial ``failed`` when its node dies; results/cluster_node_loss.txt.)
 
 Run it alone with ``pytest -m slow tests/test_cluster_node_loss.py -s`` (about two minutes on a shared 2-core
 machine); ``-s`` prints the timings.

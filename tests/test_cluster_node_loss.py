@@ -23,6 +23,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -170,6 +171,7 @@ def test_a_trial_on_a_lost_node_is_rerun_elsewhere_from_its_checkpoint_exactly(t
             [str(ebeac_sweep), str(spec_file), "--address", address],
             stdout=log, stderr=subprocess.STDOUT, start_new_session=True, env=dict(os.environ),
         )  # fmt: skip
+        log.close()  # the sweep has its own copy
         times["sweep_started"] = time.time()
 
         # Wait for the first checkpoint, then kill the worker node (its raylet and everything under it).
@@ -192,9 +194,9 @@ def test_a_trial_on_a_lost_node_is_rerun_elsewhere_from_its_checkpoint_exactly(t
         assert not any(_alive(p) for p in node_procs)
         rows_at_kill = _rows(run_dir / "metrics.csv")
         at_kill = torch.load(run_dir / "checkpoints" / "state.pt", weights_only=False)["meta"]["env_steps"]
-        # mid-trial: a checkpoint and some rows, not all of them; the trial still recorded as running
-        assert 1 <= len(rows_at_kill) < TOTAL_STEPS // EVAL_EVERY, rows_at_kill
-        assert at_kill == int(float(rows_at_kill[-1]["env_steps"])) < TOTAL_STEPS
+        # mid-trial: a checkpoint and the rows up to it, not all of them; the trial still recorded as running
+        kept = [r for r in rows_at_kill if int(float(r["env_steps"])) <= at_kill]  # (a row after it is redone)
+        assert EVAL_EVERY <= at_kill < TOTAL_STEPS and len(kept) == at_kill // EVAL_EVERY, (at_kill, rows_at_kill)
         assert _status(run_dir) == "running"
         cluster.remove_node(first, allow_graceful=False)  # already dead: this only drops it from the cluster's list
 
@@ -216,12 +218,12 @@ def test_a_trial_on_a_lost_node_is_rerun_elsewhere_from_its_checkpoint_exactly(t
             sweep.kill()
             sweep.wait(timeout=30)
         started = [p for p in me.children(recursive=True) if p.pid not in ours_before]  # the cluster's processes
-        if cluster is not None:
-            cluster.shutdown()
-        _kill([p for p in started if _alive(p)])
-        import shutil
-
-        shutil.rmtree(temp_dir, ignore_errors=True)
+        try:
+            if cluster is not None:
+                cluster.shutdown()
+        finally:
+            _kill([p for p in started if _alive(p)])
+            shutil.rmtree(temp_dir, ignore_errors=True)
 
     assert _status(run_dir) == "finished"
     assert not (sweep_dir / ".discarded").exists()  # resumed in place, not started again
@@ -229,7 +231,7 @@ def test_a_trial_on_a_lost_node_is_rerun_elsewhere_from_its_checkpoint_exactly(t
     assert [int(float(r["env_steps"])) for r in rows] == list(range(EVAL_EVERY, TOTAL_STEPS + 1, EVAL_EVERY))
     # The rows from before the kill are those of the first attempt, wall-clock times and all: the rerun went on from
     # the checkpoint. (A run started over would have written them again, with other times.)
-    assert rows[: len(rows_at_kill)] == rows_at_kill
+    assert rows[: len(kept)] == kept
 
     # The same trial, uninterrupted, in this process (run_trial, as the Ray task runs it: one torch thread).
     ((_, reference),) = grid(_spec_with(spec_file, tmp_path / "reference"))
@@ -249,7 +251,7 @@ def test_a_trial_on_a_lost_node_is_rerun_elsewhere_from_its_checkpoint_exactly(t
     assert not exposed, f"sockets on non-loopback addresses: {exposed}"
     print(
         f"\nnode-loss: killed the node (trial worker pid {killed_pid}) at env step {at_kill} of {TOTAL_STEPS} "
-        f"({len(rows_at_kill)} rows), {times['killed'] - times['sweep_started']:.1f} s after the sweep started; "
+        f"({len(kept)} rows kept), {times['killed'] - times['sweep_started']:.1f} s after the sweep started; "
         f"rerun on the new node (pid {sorted(rerun_pids)}), sweep done {times['sweep_done'] - times['killed']:.1f} s "
         f"after the kill; {len(columns)} columns equal to the uninterrupted run's (reference "
         f"{times['reference_s']:.1f} s); excluded {', '.join(WALL_CLOCK)}; {len(seen)} listening sockets, all "

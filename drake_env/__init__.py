@@ -2,7 +2,7 @@
 
 ``import drake_env`` registers every id in :data:`TASKS`: v0 (``PickAndLift-v0``, ``Reach-v0``: kept as committed,
 so ``results/`` stays reproducible) and the v1 tasks built on :mod:`drake_env.task_env` (one file each, under
-``drake_env/tasks_v1/``).
+``drake_env/tasks_v1/``; ``PickAndPlace-v2`` under ``drake_env/tasks_v2/``).
 """
 
 import warnings
@@ -20,12 +20,14 @@ TASKS = (
     ("drake_env/PickAndPlace-v1", "drake_env.tasks_v1.pick_and_place:PickAndPlaceV1", 100),
     ("drake_env/Stack-v1", "drake_env.tasks_v1.stack:StackV1", 100),
     ("drake_env/OffCentreLift-v1", "drake_env.tasks_v1.off_centre_lift:OffCentreLiftV1", 100),
+    ("drake_env/PickAndPlace-v2", "drake_env.tasks_v2.pick_and_place:PickAndPlaceV2", 100),
 )
 """(id, entry point, step limit) of every registered env: a new task is its file plus one line here."""
 
 # Gymnasium warns on every gym.make of an id with a newer version. v0 stays the default of ebeac-train and the id of
-# every committed result, on purpose (results name the id they ran on), so that warning would only be noise here.
-warnings.filterwarnings("ignore", message=r".*drake_env/(PickAndLift|Reach)-v0 is out of date")
+# every committed result, and older versions stay in use on purpose (results name the id they ran on), so that
+# warning would only be noise here.
+warnings.filterwarnings("ignore", message=r".*drake_env/\w+-v\d+ is out of date")
 
 for _id, _entry, _steps in TASKS:
     if _id not in registry:

@@ -10,6 +10,10 @@ frame W at the robot base, table top z = 0), in this order:
 * per goal ``g``: ``g_pos`` (3);
 * per object ``o``: ``o_com`` (3): its centre of mass in its own frame, m (an observed property of the object: a
   task may draw it per episode, and the ``com`` heuristic needs it).
+* only for a task with ``relative_obs`` (``PickAndPlace-v2``), for its bound object ``o``: ``tcp_to_o`` (3: the
+  object's centre minus the TCP) and ``o_to_goal`` (3: the goal point minus the object's centre), world frame, m:
+  differences the policy would otherwise have to learn from the absolute positions (ManiSkill's state observations
+  carry the same two vectors).
 
 With one object named ``cube`` and one goal named ``target`` the first 39 values are v0's layout, name for name
 (``PickAndLift-v1``), so code written against v0's slices reads v1 the same way.
@@ -35,12 +39,15 @@ BOUNDS = {
 ``finger_pos`` is [-0.01, 0.06] m (as v0)."""
 
 
-def build_layout(objects: list[str], goals: list[str]) -> dict[str, slice]:
-    """Name -> slice for the given object and goal names (the module docstring gives the order)."""
+def build_layout(objects: list[str], goals: list[str], relative_to: str | None = None) -> dict[str, slice]:
+    """Name -> slice for the given object and goal names (the module docstring gives the order); ``relative_to``:
+    the object whose ``tcp_to_<o>`` and ``<o>_to_goal`` vectors end the layout (None: no relative vectors)."""
     names = [*ROBOT]
     names += [(f"{o}_{part}", n) for o in objects for part, n in OBJECT_STATE]
     names += [(f"{g}_pos", 3) for g in goals]
     names += [(f"{o}_com", 3) for o in objects]
+    if relative_to is not None:
+        names += [(f"tcp_to_{relative_to}", 3), (f"{relative_to}_to_goal", 3)]
     layout, start = {}, 0
     for name, n in names:
         if name in layout:

@@ -94,6 +94,8 @@ class TaskEnv(ArmCubeEnv):
     reset_options: tuple[str, ...] = ()
     """Keys a task's ``reset(options=...)`` accepts (an unknown one is a one-line ``ValueError``)."""
     binding: Binding
+    relative_obs: bool = False
+    """Observe ``tcp_to_<object>`` and ``<object>_to_goal`` for the binding's object (:mod:`drake_env.layout`)."""
 
     def __init__(self, action_mode="ee_delta", render_mode=None, physics=None, record=False, **options):
         unknown = sorted(set(options) - set(self.options))
@@ -106,7 +108,8 @@ class TaskEnv(ArmCubeEnv):
         self._specs = {o.name: o for o in self.objects}
         super().__init__(action_mode, render_mode, physics, record)
         names, goal_names = [o.name for o in self.objects], [g.name for g in self.goals]
-        L = self.observation_layout = build_layout(names, goal_names)
+        relative = self.binding.object if self.relative_obs else None
+        L = self.observation_layout = build_layout(names, goal_names, relative)
         self._low, self._high = bounds(L, names)
         self.observation_space = gym.spaces.Box(self._low, self._high, dtype=np.float32)
         self._obs = np.zeros(layout_dim(L), np.float32)
@@ -221,6 +224,11 @@ class TaskEnv(ArmCubeEnv):
             o[com] = self.com[body.name()]
         for body, pos in self._goal_slots:
             o[pos] = plant.EvalBodyPoseInWorld(ctx, body).translation()
+        if self.relative_obs:
+            b = self.binding
+            p_obj = o[L[f"{b.object}_pos"]]
+            o[L[f"tcp_to_{b.object}"]] = p_obj - o[L["tcp_pos"]]
+            o[L[f"{b.object}_to_goal"]] = o[L[b.goal]] + b.goal_offset - p_obj
         np.minimum(np.maximum(o, self._low, out=o), self._high, out=o)
         return o.copy()
 
@@ -338,15 +346,16 @@ def dist(obs: np.ndarray, a: slice, b: slice | np.ndarray) -> float:
     return float(np.sqrt(d @ d))
 
 
-def place_reward(placed: bool, grasped: bool, to_goal_m: float, tcp_to_object_m: float, success: bool, bonus: float):
+def place_reward(placed: bool, grasped: bool, to_goal_m: float, tcp_to_object_m: float, success: bool, bonus: float,
+                 held: float = 0.5, carry: float = 0.4):  # fmt: skip
     """The staged reward of the tasks that set an object down (Pick-and-Place, Stack): 1 per step once placed, else
-    ``0.5 + 0.4 (1 - tanh(5 d(object, goal)))`` while held, else ``-0.1 - d(tcp, object)``; plus ``bonus`` on
+    ``held + carry (1 - tanh(5 d(object, goal)))`` while held, else ``-0.1 - d(tcp, object)``; plus ``bonus`` on
     success. Returns ``(reward, parts)`` with the parts as ``info``'s ``reward_*``."""
     r_reach = r_grasp = r_place = 0.0
     if placed:
         r_place = 1.0
     elif grasped:
-        r_grasp = 0.5 + 0.4 * (1.0 - math.tanh(5.0 * to_goal_m))
+        r_grasp = held + carry * (1.0 - math.tanh(5.0 * to_goal_m))
     else:
         r_reach = -0.1 - tcp_to_object_m
     r_success = bonus if success else 0.0

@@ -16,7 +16,7 @@ from drake_env.scripted import Expert
 from heuristics import HeuristicObservation, HeuristicSet, Kinematics
 from heuristics.view import TaskView
 
-V1 = [task_id for task_id, _, _ in drake_env.TASKS if task_id.endswith("-v1")]
+V1 = [task_id for task_id, _, _ in drake_env.TASKS if not task_id.endswith("-v0")]  # every task of the task layer
 
 
 def drake_truth(base) -> dict:

@@ -15,7 +15,7 @@ import drake_env.task_env
 from drake_env.objects import GoalSpec, ObjectSpec
 from models.observation import OBSERVATION_LAYOUT
 
-V1 = [task_id for task_id, _, _ in drake_env.TASKS if task_id.endswith("-v1")]
+V1 = [task_id for task_id, _, _ in drake_env.TASKS if not task_id.endswith("-v0")]  # every task of the task layer
 
 
 @pytest.fixture(scope="module", params=V1)
@@ -65,6 +65,35 @@ def test_pick_and_lift_v1_starts_where_v0_does():
         np.testing.assert_array_equal(v0.reset(seed=seed)[0], v1.reset(seed=seed)[0][:39])
     v0.close()
     v1.close()
+
+
+def test_pick_and_place_v2_is_v1_plus_two_observed_vectors_and_its_reward():
+    from drake_env.scripted import Expert
+    from drake_env.tasks_v2.pick_and_place import CARRY_REWARD, HELD_REWARD
+
+    v1, v2 = gym.make("drake_env/PickAndPlace-v1"), gym.make("drake_env/PickAndPlace-v2")
+    L = v2.unwrapped.observation_layout
+    o1, o2 = v1.reset(seed=3)[0], v2.reset(seed=3)[0]
+    expert, held, done = Expert(v2), 0, False
+    while not done:  # the expert's episode on v2, its actions replayed on v1
+        np.testing.assert_array_equal(o1, o2[:42])  # the same scene, start and dynamics
+        np.testing.assert_allclose(o2[L["tcp_to_cube"]], o2[L["cube_pos"]] - o2[L["tcp_pos"]], atol=1e-7)
+        goal = o2[L["goal_pos"]] + np.array([0.0, 0.0, 0.02 - 0.001])  # the goal point: the resting cube's centre
+        np.testing.assert_allclose(o2[L["cube_to_goal"]], goal - o2[L["cube_pos"]], atol=1e-7)
+        a = expert(o2)
+        o1, r1, *_, i1 = v1.step(a)
+        o2, r2, term, trunc, i2 = v2.step(a)
+        done = term or trunc
+        if i2["is_grasped"] and not i2["is_placed"]:
+            held += 1
+            d = i2["cube_to_goal_m"]
+            assert r2 == pytest.approx(HELD_REWARD + CARRY_REWARD * (1 - np.tanh(5 * d)))
+            assert r1 == pytest.approx(0.5 + 0.4 * (1 - np.tanh(5 * d)))
+        else:
+            assert r1 == r2  # reaching, placing and the success bonus are paid the same
+    assert held > 10 and i2["is_success"]
+    v1.close()
+    v2.close()
 
 
 def test_unknown_task_option_is_one_line():

@@ -29,6 +29,7 @@ from pathlib import Path
 
 from ebeac.analysis import output
 from ebeac.analysis.ablation import write_ablation
+from ebeac.analysis.families import write_families
 from ebeac.analysis.figures import plot
 from ebeac.analysis.output import replace_atomically, write_csv
 from ebeac.analysis.paper import write_claims
@@ -125,7 +126,8 @@ def report_main(argv: list[str] | None = None) -> int:
 
     def action(groups, out, args):
         print(write_table(table_rows(groups), out), end="")
-        for extra in (write_claims(groups, out, args.diayn_lambda), write_ablation(groups, out)):
+        claims = write_claims(groups, out, args.diayn_lambda)
+        for extra in (claims, write_ablation(groups, out), write_families(groups, out)):
             if extra:
                 print("\n" + extra, end="")
 

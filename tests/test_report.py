@@ -31,13 +31,16 @@ def test_report_and_plot_print_each_file_they_write(tmp_path, capsys):
     assert "| algorithm |" in stdout.splitlines()[0]  # the table still comes first
     trials = out / "trials" / "sac-s0"
     assert sorted(_wrote(stdout)) == sorted(
-        str(p) for p in (out / "table.csv", out / "table.md", trials / "config.json", trials / "metrics.csv")
-    )
+        str(p)
+        for p in (out / "table.csv", out / "table.md", out / "profiles.csv", out / "profiles.md")
+        + (trials / "config.json", trials / "metrics.csv")
+    )  # one arm: no pair for improvement.*
     assert sorted(p for p in out.rglob("*") if p.is_file()) == sorted(map(type(out), _wrote(stdout)))
 
     assert plot_main([str(tmp_path / "runs"), "--out", str(out)]) == 0
     stdout = capsys.readouterr().out
-    assert stdout.splitlines() == [f"wrote {out / name}" for name in ("fig2.png", "fig3.png", "curves.csv")]
+    names = ("fig2.png", "fig3.png", "profiles.png", "curves.csv")
+    assert stdout.splitlines() == [f"wrote {out / name}" for name in names]
 
 
 def test_plotting_one_run_draws_no_empty_legend(tmp_path, capsys):

@@ -33,6 +33,7 @@ from ebeac.analysis.families import write_families
 from ebeac.analysis.figures import plot
 from ebeac.analysis.output import replace_atomically, write_csv
 from ebeac.analysis.paper import write_claims
+from ebeac.analysis.profiles import write_improvement, write_profiles
 from ebeac.analysis.runs import EPISODES_FILE, find_runs, finished, group_runs, load_run
 from ebeac.analysis.tables import table_rows, write_table
 
@@ -127,7 +128,9 @@ def report_main(argv: list[str] | None = None) -> int:
     def action(groups, out, args):
         print(write_table(table_rows(groups), out), end="")
         claims = write_claims(groups, out, args.diayn_lambda)
-        for extra in (claims, write_ablation(groups, out), write_families(groups, out)):
+        extras = (claims, write_ablation(groups, out), write_families(groups, out))
+        extras += (write_profiles(groups, out), write_improvement(groups, out))
+        for extra in extras:
             if extra:
                 print("\n" + extra, end="")
 

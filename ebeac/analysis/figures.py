@@ -12,6 +12,7 @@ from ebeac.analysis.compare import METRIC_TEXT, per_run
 from ebeac.analysis.curves import TRAIN_WINDOW, curves, training_curves
 from ebeac.analysis.output import remove_stale, replace_atomically, write_csv
 from ebeac.analysis.paper import DEFAULT_HEURISTICS
+from ebeac.analysis.profiles import plot_profiles
 from ebeac.analysis.runs import HEADLINE_RETURN, HEADLINE_SUCCESS, PI_Z_RETURN, RANGE2_RETURN, RANGE3_RETURN, has_pi_z
 from ebeac.analysis.stats import bootstrap_ci, iqm
 
@@ -106,6 +107,9 @@ def plot(groups, out: Path) -> list[Path]:
     ablation = plot_ablation(groups, out, plt)
     if ablation is not None:
         paths.append(ablation)
+    profiles = plot_profiles(groups, out, plt)
+    if profiles is not None:
+        paths.append(profiles)
     write_csv(out / "curves.csv", ["algorithm", "heuristics", "metric", "episodes", "iqm"], rows_csv)
     return paths
 

@@ -112,3 +112,12 @@ def test_report_writes_profiles_and_improvement_and_plot_draws_them(tmp_path, ca
     assert plot_main([str(runs), "--out", str(out)]) == 0
     assert f"wrote {out / 'profiles.png'}" in capsys.readouterr().out
     assert (out / "profiles.png").stat().st_size > 10_000
+    # more arms than share one panel (a panel each), four of them of one run (no interval: the profile itself)
+    for k, h in enumerate(("alignment", "plan", "reachability", "distance,grasp")):
+        _run(runs, f"one-{k}-s0", "ebeac", [0.0, 0.5, 0.2 * k], h)
+    small = tmp_path / "small"
+    assert report_main([str(runs), "--out", str(small)]) == 0 and plot_main([str(runs), "--out", str(small)]) == 0
+    with open(small / "profiles.csv") as f:
+        one = [r for r in csv.DictReader(f) if r["arm"] == "EBE-AC(0.1) [plan]"]
+    assert one and all(r["runs"] == "1" and r["ci95_low"] == r["fraction_above"] == r["ci95_high"] for r in one)
+    assert (small / "profiles.png").stat().st_size > 10_000

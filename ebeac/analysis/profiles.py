@@ -146,32 +146,60 @@ def write_improvement(groups, out: Path) -> str:
     return md
 
 
+OVERLAY_MAX = 6
+"""Up to this many arms share one panel per score; more get a panel each (their bands would cover one another)."""
+
+
+def _draw(ax, scores: np.ndarray, colour, label: str) -> None:
+    ax.step(TAUS, profile(scores), where="post", color=colour, lw=1.4, label=label)
+    if scores.size > 1:
+        lo, hi = profile_ci(scores)
+        ax.fill_between(TAUS, lo, hi, step="post", color=colour, alpha=0.18, linewidth=0)
+
+
 def plot_profiles(groups, out: Path, plt) -> Path | None:
-    """``profiles.png``: each arm's performance profile (step line) with its 95% bootstrap band, one panel per
-    score."""
+    """``profiles.png``: each arm's performance profile (step line) with its 95% bootstrap band: one panel per score
+    with every arm when there are at most :data:`OVERLAY_MAX` arms, else one panel per arm and score (a row of
+    panels per score and up to five arms)."""
     every = arms(groups)
     if not every:
         remove_stale(out, ("profiles.png",))
         return None
-    fig, axes = plt.subplots(1, len(METRICS), figsize=(13, 5), sharey=True)
-    colours = plt.get_cmap("tab20" if len(every) > 10 else "tab10")
-    for ax, metric in zip(axes, METRICS, strict=True):
+    overlay = len(every) <= OVERLAY_MAX
+    cols = len(METRICS) if overlay else min(5, len(every))
+    per_metric = 1 if overlay else -(-len(every) // cols)
+    rows = per_metric if overlay else per_metric * len(METRICS)
+    fig, axes = plt.subplots(rows, cols, figsize=(6.5 * cols if overlay else 3.4 * cols, 5 if overlay else 2.9 * rows),
+                             sharex=True, sharey=True, squeeze=False)  # fmt: skip
+    colours = plt.get_cmap("tab10")
+    for m, metric in enumerate(METRICS):
         for k, (name, _, runs) in enumerate(every):
             scores = _scores(runs, metric)
-            if scores.size == 0:
-                continue
-            colour = colours(k % colours.N)
-            ax.step(TAUS, profile(scores), where="post", color=colour, lw=1.4, label=f"{name} (n={scores.size})")
-            if scores.size > 1:
-                lo, hi = profile_ci(scores)
-                ax.fill_between(TAUS, lo, hi, step="post", color=colour, alpha=0.15, linewidth=0)
-        ax.set(xlabel=f"τ ({METRIC_TEXT[metric]})", title=f"Performance profile: {METRIC_TEXT[metric]}",
-               xlim=(0, 1), ylim=(-0.02, 1.02))  # fmt: skip
+            ax = axes[0, m] if overlay else axes[m * per_metric + k // cols, k % cols]
+            if scores.size:
+                _draw(ax, scores, colours(k % 10) if overlay else "C0", f"{name} (n={scores.size})")
+            if not overlay:
+                ax.set_title(f"{name} (n={scores.size})", fontsize=7)
+                ax.text(0.97, 0.92, METRIC_TEXT[metric], transform=ax.transAxes, ha="right", fontsize=6)
+        if overlay:
+            axes[0, m].set_title(f"Performance profile: {METRIC_TEXT[metric]}")
+            axes[0, m].set_xlabel(f"τ ({METRIC_TEXT[metric]})")
+            _legend_of(axes[0, m])
+    for ax in axes.flat:
+        ax.set(xlim=(0, 1), ylim=(-0.02, 1.02))
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("fraction of runs with score > τ (95% bootstrap band)")
-    axes[-1].legend(fontsize=7, loc="upper right")
+        if not overlay and not ax.has_data():  # the empty places of a score's last row
+            ax.set_visible(False)
+    axes[0, 0].set_ylabel("fraction of runs with score > τ\n(95% bootstrap band)")
+    if not overlay:
+        fig.suptitle("Performance profiles (fraction of runs with score > τ, 95% bootstrap band)", fontsize=10)
     fig.tight_layout()
     path = out / "profiles.png"
     replace_atomically(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
     return path
+
+
+def _legend_of(ax) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="upper right")

@@ -15,7 +15,10 @@ interquartile mean with 95% percentile-bootstrap bands (:mod:`ebeac.analysis.sta
   hold the paper's algorithms it also writes ``claims.md``/``claims.csv``: the paper's three claims tested
   pairwise (:func:`claim_rows`); and when an EBE-AC label has runs with several heuristic sets, ``ablation.md``
   with ``ablation.csv`` and ``ablation_families.csv`` (:func:`ablation_rows`), which ``ebeac-plot`` draws as
-  ``ablation.png``.
+  ``ablation.png``, and ``families.md``/``families.csv`` (:mod:`ebeac.analysis.families`: each family's effect by
+  OLS and Shapley values, every ablation run pooled per env id). Every report writes the performance profiles
+  (``profiles.csv``/``.md``, drawn by ``ebeac-plot`` as ``profiles.png``) and the probability of improvement of
+  every pair of arms (``improvement.csv``/``.md``): :mod:`ebeac.analysis.profiles`.
 
 Curves are linearly interpolated onto a common episode grid that every run of the group covers. Both commands
 print ``wrote PATH`` on stdout for each file they write (``ebeac-report`` after its tables).

@@ -15,7 +15,10 @@ interquartile mean with 95% percentile-bootstrap bands (:mod:`ebeac.analysis.sta
   hold the paper's algorithms it also writes ``claims.md``/``claims.csv``: the paper's three claims tested
   pairwise (:func:`claim_rows`); and when an EBE-AC label has runs with several heuristic sets, ``ablation.md``
   with ``ablation.csv`` and ``ablation_families.csv`` (:func:`ablation_rows`), which ``ebeac-plot`` draws as
-  ``ablation.png``.
+  ``ablation.png``, and ``families.md``/``families.csv`` (:mod:`ebeac.analysis.families`: each family's effect by
+  OLS and Shapley values, every ablation run pooled per env id). Every report writes the performance profiles
+  (``profiles.csv``/``.md``, drawn by ``ebeac-plot`` as ``profiles.png``) and the probability of improvement of
+  every pair of arms (``improvement.csv``/``.md``): :mod:`ebeac.analysis.profiles`.
 
 Curves are linearly interpolated onto a common episode grid that every run of the group covers. Both commands
 print ``wrote PATH`` on stdout for each file they write (``ebeac-report`` after its tables).
@@ -29,9 +32,11 @@ from pathlib import Path
 
 from ebeac.analysis import output
 from ebeac.analysis.ablation import write_ablation
+from ebeac.analysis.families import write_families
 from ebeac.analysis.figures import plot
 from ebeac.analysis.output import replace_atomically, write_csv
 from ebeac.analysis.paper import write_claims
+from ebeac.analysis.profiles import write_improvement, write_profiles
 from ebeac.analysis.runs import EPISODES_FILE, find_runs, finished, group_runs, load_run
 from ebeac.analysis.tables import table_rows, write_table
 from ebeac.machine import MACHINES_FILE
@@ -127,7 +132,10 @@ def report_main(argv: list[str] | None = None) -> int:
 
     def action(groups, out, args):
         print(write_table(table_rows(groups), out), end="")
-        for extra in (write_claims(groups, out, args.diayn_lambda), write_ablation(groups, out)):
+        claims = write_claims(groups, out, args.diayn_lambda)
+        extras = (claims, write_ablation(groups, out), write_families(groups, out))
+        extras += (write_profiles(groups, out), write_improvement(groups, out))
+        for extra in extras:
             if extra:
                 print("\n" + extra, end="")
 

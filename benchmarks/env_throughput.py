@@ -28,6 +28,9 @@ import gymnasium as gym
 
 from ebeac.machine import cpu_model
 
+PANDA = "PandaPickAndPlace-v3"
+PANDA_DT = 0.04
+"""panda-gym's env step: 20 PyBullet substeps of 2 ms."""
 DEFAULT_HEURISTICS = "distance,alignment,grasp"
 """The ``*_heuristics`` case wraps the env in ``heuristics.HeuristicObservation(env, DEFAULT_HEURISTICS)``."""
 
@@ -80,7 +83,9 @@ def vector(env_id, steps, workers=2, heuristics=None, **kwargs) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000)
-    parser.add_argument("--panda", action="store_true", help="also measure panda-gym's PandaPickAndPlace-v3")
+    parser.add_argument(
+        "--panda", action="store_true", help="also measure panda-gym's PandaPickAndPlace-v3, in the same rounds"
+    )
     parser.add_argument("--case", action="append", help="measure only this case (a key of the JSON); repeatable")
     parser.add_argument("--v1", action="store_true", help="also every v1 task, ee_delta, default heuristics")
     parser.add_argument("--rounds", type=int, default=1, help="interleaved rounds per case; the median is reported")
@@ -105,13 +110,22 @@ def main() -> None:
         key = f"{env_id.split('/')[1]}_{mode}" + ("_heuristics" if heuristics else "")
         if not args.case or key in args.case:
             keyed[key] = (env_id, mode, heuristics)
+    if args.panda:  # measured in the same interleaved rounds as the others, for paired ratios
+        keyed[PANDA] = (PANDA, None, None)
     rates: dict[str, list[float]] = {key: [] for key in keyed}
     for _ in range(args.rounds):
         for key, (env_id, mode, heuristics) in keyed.items():
-            rates[key].append(single(env_id, args.steps, heuristics, action_mode=mode))
+            kwargs = {} if mode is None else {"action_mode": mode}
+            rates[key].append(single(env_id, args.steps, heuristics, **kwargs))
     for key, (env_id, mode, heuristics) in keyed.items():
         one = statistics.median(rates[key])
-        out[key] = {"steps_per_s": round(one, 1), "sim_s_per_wall_s": round(one * control_dt, 2)}
+        dt = PANDA_DT if key == PANDA else control_dt
+        out[key] = {"steps_per_s": round(one, 1), "sim_s_per_wall_s": round(one * dt, 2)}
+        if key == PANDA:
+            if args.rounds > 1:
+                out[key]["rounds_steps_per_s"] = [round(r, 1) for r in rates[key]]
+            print(key, out[key], flush=True)
+            continue
         if args.rounds > 1:
             out[key]["rounds_steps_per_s"] = [round(r, 1) for r in rates[key]]
         if not args.no_vector:
@@ -122,6 +136,8 @@ def main() -> None:
     for name, (num, den) in {
         "PickAndLift-v1_over_v0": ("PickAndLift-v1_ee_delta_heuristics", "PickAndLift-v0_ee_delta_heuristics"),
         "Stack-v1_over_PickAndLift-v1": ("Stack-v1_ee_delta_heuristics", "PickAndLift-v1_ee_delta_heuristics"),
+        "PickAndLift-v1_over_panda": ("PickAndLift-v1_ee_delta_heuristics", PANDA),
+        "PickAndLift-v0_over_panda": ("PickAndLift-v0_ee_delta_heuristics", PANDA),
     }.items():
         if num in rates and den in rates:
             # Paired: round by round (the two cases measured seconds apart), then the median over rounds; also the
@@ -138,11 +154,6 @@ def main() -> None:
 
         out["profile"] = profile("drake_env/PickAndLift-v1", min(args.steps, 1000), DEFAULT_HEURISTICS)
         print("profile", out["profile"], flush=True)
-    if args.panda:
-        one = single("PandaPickAndPlace-v3", args.steps)
-        dt = 0.04  # panda-gym: 20 PyBullet substeps of 2 ms per env step
-        out["PandaPickAndPlace-v3"] = {"steps_per_s": round(one, 1), "sim_s_per_wall_s": round(one * dt, 2)}
-        print("PandaPickAndPlace-v3", out["PandaPickAndPlace-v3"], flush=True)
     print(json.dumps(out))
 
 

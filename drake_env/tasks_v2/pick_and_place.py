@@ -24,10 +24,10 @@ class PickAndPlaceV2(PickAndPlaceV1):
     * Else held: ``r = 0.25 + 0.65 (1 - tanh(5 d(cube, goal point)))``, in (0.25, 0.9] (v1: ``0.5 + 0.4 (...)``).
     * Else: ``r = -0.1 - d(tcp, cube)``; success adds ``+110`` and terminates. The Ranges are v1's.
 
-    Why: in v1's learnability check (EBE-AC(0.1), seed 0) the policy held and lifted the cube in every evaluation from
-    40k steps on but never brought it within 8 cm of the goal, and never placed it in 200k steps. v1 pays 0.69 per
-    step for holding the cube 12 cm from the goal and 0.9 at it, a difference of 0.21; v2 pays 0.42 against 0.9,
-    0.48, and gives the policy the direction to carry the cube in, rather than two absolute positions.
+    Why: in v1's learnability check (EBE-AC(0.1), seed 0; RESULTS.md) the policy held and lifted the cube in its
+    evaluations but did not bring it within 8 cm of the goal or place it. v1 pays 0.69 per step for holding the cube
+    12 cm from the goal and 0.9 at it, a difference of 0.21; v2 pays 0.55 against 0.9, 0.35 apart, and gives the
+    policy the direction to carry the cube in, rather than two absolute positions.
 
     ## Starting State
     As v1 (the same draws from the same seed).

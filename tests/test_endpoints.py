@@ -6,6 +6,7 @@ import csv
 import json
 import math
 
+import numpy as np
 import pytest
 
 from ebeac.analysis import endpoints, learnability
@@ -55,9 +56,30 @@ def test_endpoint_budget_keeps_only_the_evaluations_up_to_it(tmp_path, capsys):
          "total_steps": 9000}))  # fmt: skip
     assert endpoints.main([*argv, "--budget", "3000"]) == 0
     assert "| 4 / 3 |" in capsys.readouterr().out
-    assert endpoints.main([*argv, "--budget", "4000"]) == 0
+    assert endpoints.main(argv) == 0  # without --budget it is unfinished, and left out
     out = capsys.readouterr().out
-    assert "| 3 / 3 |" in out and "1 unfinished runs left out" in out
+    assert "| 3 / 3 |" in out and "1 runs unfinished left out" in out
+    # a budget beyond every run's last evaluation leaves no run to compare (none would be compared over less)
+    assert endpoints.main([*argv, "--budget", "4000"]) == 2
+    assert "no runs of arm" in capsys.readouterr().err
+
+
+def test_endpoint_budget_cuts_the_training_episodes_too(tmp_path, capsys):
+    # episodes.csv: (env_steps, return) per training episode; Range 2 (20-episode mean > 0) is reached by EBE-AC at
+    # episode 20 in both halves, by SAC at episode 51 (its returns turn positive after step 2000, episode 40): cut at 2000, SAC never reaches it
+    for seed in range(3):
+        for name, algo, late in ((f"e{seed}", "ebeac", False), (f"s{seed}", "sac", True)):
+            d = _run(tmp_path, name, algo, seed, [0.0, 0.0, 0.0, 0.0])
+            steps = np.arange(1, 81) * 50
+            returns = np.where(steps > 2000, 1.0, -1.0) if late else np.ones(80)
+            rows = "\n".join(f"{int(a)},{b}" for a, b in zip(steps, returns, strict=True))
+            (d / "episodes.csv").write_text("env_steps,return\n" + rows + "\n")
+    argv = [str(tmp_path), "--compare", "EBE-AC(0.1) with distance", "SAC", "range2_train"]
+    assert endpoints.main(argv) == 0
+    assert "| 20 (3/3 reached) | 51 (3/3 reached) |" in capsys.readouterr().out
+    assert endpoints.main([*argv, "--budget", "2000"]) == 0
+    out = capsys.readouterr().out
+    assert "| 20 (3/3 reached) | never (0/3 reached) |" in out
 
 
 def test_endpoint_names_the_arms_present_when_one_is_missing(tmp_path, capsys):

@@ -229,7 +229,7 @@ def test_a_signal_while_the_grid_is_checked_exits_with_one_line(tmp_path, capsys
     monkeypatch.setattr(sweep_cli, "grid", grid_then_signal)
     assert sweep_main(["--algos", "sac", "--sweep-dir", str(tmp_path / "s")]) == 128 + sig
     err = capsys.readouterr().err
-    assert err.strip() == "ebeac-sweep: interrupted before any trial started" and "Traceback" not in err
+    assert err.strip() == "ebeac-sweep: interrupted; run the same command again to resume" and "Traceback" not in err
     assert not (tmp_path / "s").exists()
 
 

@@ -3,6 +3,7 @@ options and bad objects in one line."""
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import gymnasium as gym
@@ -87,8 +88,8 @@ def test_pick_and_place_v2_is_v1_plus_two_observed_vectors_and_its_reward():
         if i2["is_grasped"] and not i2["is_placed"]:
             held += 1
             d = i2["cube_to_goal_m"]
-            assert r2 == pytest.approx(HELD_REWARD + CARRY_REWARD * (1 - np.tanh(5 * d)))
-            assert r1 == pytest.approx(0.5 + 0.4 * (1 - np.tanh(5 * d)))
+            assert r2 == pytest.approx(HELD_REWARD + CARRY_REWARD * (1 - math.tanh(5 * d)), abs=1e-6)  # float32 r
+            assert r1 == pytest.approx(0.5 + 0.4 * (1 - math.tanh(5 * d)), abs=1e-6)
         else:
             assert r1 == r2  # reaching, placing and the success bonus are paid the same
     assert held > 10 and i2["is_success"]

@@ -84,6 +84,12 @@ def test_resume_reproduces_uninterrupted_run(fake_heuristics, tmp_path):
     assert [int(r["env_steps"]) for r in starts] == [0, 120]
     assert {r["cpu"] for r in starts} == {cpu_model()} and all(int(r["cores"]) >= 1 for r in starts)
     assert [int(r["env_steps"]) for r in read_machines(full)] == [0]
+    # ebeac-report lists them: which CPU trained which steps
+    from ebeac.analysis.cli import report_main
+
+    assert report_main([part, "--out", str(tmp_path / "report")]) == 0
+    machines = (tmp_path / "report" / "machines.md").read_text()
+    assert f"{cpu_model()}" in machines and "steps 0–120" in machines and "steps 120–240" in machines
 
 
 def test_same_seed_gives_identical_first_200_updates(fake_heuristics, tiny):

@@ -34,6 +34,7 @@ from ebeac.analysis import output
 from ebeac.analysis.ablation import write_ablation
 from ebeac.analysis.families import write_families
 from ebeac.analysis.figures import plot
+from ebeac.analysis.machines import write_machines
 from ebeac.analysis.output import replace_atomically, write_csv
 from ebeac.analysis.paper import write_claims
 from ebeac.analysis.profiles import write_improvement, write_profiles
@@ -134,7 +135,7 @@ def report_main(argv: list[str] | None = None) -> int:
         print(write_table(table_rows(groups), out), end="")
         claims = write_claims(groups, out, args.diayn_lambda)
         extras = (claims, write_ablation(groups, out), write_families(groups, out))
-        extras += (write_profiles(groups, out), write_improvement(groups, out))
+        extras += (write_profiles(groups, out), write_improvement(groups, out), write_machines(groups, out))
         for extra in extras:
             if extra:
                 print("\n" + extra, end="")

@@ -9,8 +9,8 @@ An arm is a group of :func:`ebeac.analysis.runs.group_runs`, named as the report
 or before ``--budget``; ``final_success``; ``range2_train``/``range3_train``: episodes to Range 2/3 on the training
 return, fewer is better). Each row gives both arms' run counts and IQMs, the probability of improvement with its 95%
 bootstrap CI, and the one-sided permutation p-value of "A better than B" (exact: every relabelling, up to 10 runs
-against 10). Unfinished runs are left out unless they reach ``--budget`` or ``--include-unfinished`` is given; every
-arm's seeds are listed.
+against 10). Runs short of their ``total_steps`` (with ``--budget``: short of it) are left out unless
+``--include-unfinished``; every arm's seeds are listed.
 
 The plans in ``docs/plans/`` name their primary and secondary endpoints as such commands. Nothing here imports
 torch.
@@ -122,16 +122,22 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     try:
         runs = [load_run(d) for d in find_runs(a.runs)]
-        kept = [r for r in runs if a.include_unfinished or finished(r) or reached(r, a.budget)]
+        # with --budget every run must reach it (a shorter run, finished or not, would be compared over less)
+        whole = (lambda r: reached(r, a.budget)) if a.budget is not None else finished
+        kept = [r for r in runs if a.include_unfinished or whole(r)]
         arms = arms_of([truncate(r, a.budget) for r in kept])
         rows = endpoint_rows(arms, [tuple(c) for c in a.compare])
     except (FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyError as exc:  # a metrics.csv without a column the metric needs
+        print(f"error: a run's metrics.csv has no column {exc}; is every run from ebeac-train?", file=sys.stderr)
+        return 2
     md = markdown(rows, {k: v for k, v in arms.items() if any(k in (r["a"], r["b"]) for r in rows)}, a.holm)
     left = len(runs) - len(kept)
     if left:
-        md += f"\n{left} unfinished runs left out (--include-unfinished uses them).\n"
+        short = f"short of --budget {a.budget}" if a.budget is not None else "unfinished"
+        md += f"\n{left} runs {short} left out (--include-unfinished uses them).\n"
     print(md, end="")
     if a.out:
         Path(a.out).parent.mkdir(parents=True, exist_ok=True)

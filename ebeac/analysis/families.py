@@ -128,7 +128,10 @@ def _pools(groups) -> list[tuple[str, str, list[str], list[tuple[frozenset, floa
     for label, sets in ablation_sets(groups).items():
         by_env = defaultdict(list)
         for name, _, runs in sets:
-            fams = frozenset(valid if name == "all" else name.split(","))
+            fams = frozenset(valid if name == "all" else name.split(","))  # "all": the families registered now
+            if fams - set(valid):
+                unknown = ", ".join(sorted(fams - set(valid)))
+                raise ValueError(f"heuristic set {name!r}: unknown families {unknown}; valid: {', '.join(valid)}")
             for run, value in zip(runs, per_run(runs, ABLATION_METRIC), strict=True):
                 if np.isfinite(value):
                     by_env[str(run.config.get("env_id", "?"))].append((fams, float(value)))

@@ -35,6 +35,9 @@ class Check:
 
 def check_run(metrics: dict[str, np.ndarray], config: dict, threshold: float, budget: int) -> Check:
     """The check of one run: only evaluations at ``env_steps <= budget`` count."""
+    missing = [k for k in ("env_steps", SUCCESS) if k not in metrics]
+    if missing:
+        raise ValueError(f"{config.get('run_dir', 'a run')}: metrics.csv has no column {missing[0]}")
     steps = np.asarray(metrics["env_steps"], dtype=float)
     success = np.asarray(metrics[SUCCESS], dtype=float)
     keep = (steps <= budget) & np.isfinite(success)
@@ -62,9 +65,13 @@ def main(argv=None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     checks = []
-    for d in dirs:
-        r = load_run(d)
-        checks.append(check_run(r.metrics, r.config, a.threshold, a.budget))
+    try:
+        for d in dirs:
+            r = load_run(d)
+            checks.append(check_run(r.metrics, {**r.config, "run_dir": str(d)}, a.threshold, a.budget))
+    except (KeyError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     print("| task | algorithm | seed | evaluated to | best π_s success | first step ≥ threshold |")
     print("|---|---|---|---|---|---|")
     for c in sorted(checks, key=lambda c: (c.env_id, c.algo, c.seed)):

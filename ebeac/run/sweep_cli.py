@@ -158,8 +158,8 @@ def main(argv: list[str] | None = None) -> int:
         previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         return _run(args)
-    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM while the grid was being checked: nothing had started
-        print("ebeac-sweep: interrupted before any trial started", file=sys.stderr)
+    except KeyboardInterrupt as exc:  # outside run_sweep's handling: while the grid is checked, or a late signal
+        print("ebeac-sweep: interrupted; run the same command again to resume", file=sys.stderr)
         return 128 + int(getattr(exc, "signum", _RECEIVED[-1] if _RECEIVED else signal.SIGINT))
     finally:
         for sig, handler in previous.items():

@@ -73,8 +73,9 @@ def trial_name(algo: str, epsilon: float, heuristic_set: str, seed: int) -> str:
 
 def grid(spec: SweepSpec) -> list[tuple[str, TrainConfig]]:
     """All trials as ``(name, config)``, validated (``ValueError`` with one line on bad input), seed-major: every
-    grid point's seed 0, then every point's seed 1, ... The sweep submits them in this order, so a sweep stopped
-    part-way (a session's end) has run the same number of seeds of every arm, give or take one."""
+    grid point's seed 0, then every point's seed 1, ... The sweep submits them in this order (Ray dispatches them
+    roughly in that order; arms run at different speeds), so a sweep stopped part-way (a session's end) has run
+    about as many seeds of every arm, not all of one arm before any of the next."""
     hsets = expand_heuristics(spec.heuristics) if spec.heuristics else []
     trials: dict[str, TrainConfig] = {}
     for token in spec.algos:

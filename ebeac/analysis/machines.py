@@ -1,0 +1,46 @@
+"""``machines.md``: which CPU trained which steps of each run (from each run's ``machines.csv``).
+
+A run resumed in another session may have trained on another CPU type; speed depends on it everywhere, and the
+numerics do where ``matmul_precision="medium"`` meets bf16 hardware. Runs from before ``machines.csv`` existed are
+listed as unknown. Nothing here imports torch.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+from ebeac.analysis.output import remove_stale, write_text_atomically
+from ebeac.machine import read_machines
+
+
+def run_machines(run_dir: Path, last_step: int) -> list[str]:
+    """``"CPU [bf16] steps A–B"`` for each start of training recorded in ``run_dir/machines.csv``."""
+    rows = read_machines(run_dir)
+    out = []
+    for i, row in enumerate(rows):
+        start = int(row["env_steps"])
+        end = int(rows[i + 1]["env_steps"]) if i + 1 < len(rows) else last_step
+        bf16 = " (bf16 matmul hardware)" if row.get("bf16_matmul") == "True" else ""
+        out.append(f"{row['cpu']}{bf16}, {row['cores']} cores: steps {start}–{end}")
+    return out
+
+
+def write_machines(groups, out: Path) -> str:
+    """Write ``machines.md`` (one line per run) when any run has a ``machines.csv``; returns a one-line summary."""
+    lines, cpus = [], Counter()
+    for (label, hset), runs in groups.items():
+        for run in runs:
+            steps = run.metrics.get("env_steps")
+            last = int(steps.max()) if steps is not None and steps.size else 0
+            starts = run_machines(run.dir, last)
+            cpus.update({s.split(",")[0] for s in starts} or {"unknown"})
+            arm = label if hset == "-" else f"{label} with {hset}"
+            lines.append(f"| {Path(run.dir).name} | {arm} | {'; '.join(starts) or 'unknown (no machines.csv)'} |")
+    if not cpus or set(cpus) == {"unknown"}:
+        remove_stale(out, ("machines.md",))
+        return ""
+    md = ["# Machines", "", "Which CPU trained which env steps of each run (`machines.csv`: one row per start and "
+          "resume).", "", "| run | arm | machine: steps |", "|---|---|---|", *sorted(lines), ""]  # fmt: skip
+    write_text_atomically(out / "machines.md", "\n".join(md))
+    return "machines: " + ", ".join(f"{cpu} ({n} runs)" for cpu, n in sorted(cpus.items())) + "\n"

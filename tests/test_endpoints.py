@@ -65,8 +65,8 @@ def test_endpoint_budget_keeps_only_the_evaluations_up_to_it(tmp_path, capsys):
 
 
 def test_endpoint_budget_cuts_the_training_episodes_too(tmp_path, capsys):
-    # episodes.csv: (env_steps, return) per training episode; Range 2 (20-episode mean > 0) is reached by EBE-AC at
-    # episode 20 in both halves, by SAC at episode 51 (its returns turn positive after step 2000, episode 40): cut at 2000, SAC never reaches it
+    # episodes.csv: (env_steps, return) per training episode. Range 2 (20-episode mean > 0): EBE-AC at episode 20;
+    # SAC at episode 51 (its returns turn positive after step 2000, episode 40); cut at 2000, SAC never reaches it
     for seed in range(3):
         for name, algo, late in ((f"e{seed}", "ebeac", False), (f"s{seed}", "sac", True)):
             d = _run(tmp_path, name, algo, seed, [0.0, 0.0, 0.0, 0.0])

@@ -129,6 +129,6 @@ def test_crossq_in_sweeps_and_reports():
     from ebeac.run.sweep_grid import SweepSpec, grid
 
     trials = grid(SweepSpec(algos=["crossq", "sac"], heuristics=["distance"], seeds=[0, 1], config={}))
-    assert [n for n, _ in trials] == ["crossq-s0", "crossq-s1", "sac-s0", "sac-s1"]
+    assert [n for n, _ in trials] == ["crossq-s0", "sac-s0", "crossq-s1", "sac-s1"]  # seed-major
     assert trials[0][1].epsilon == 0.0 and trials[0][1].effective_heuristics == ""
     assert algo_label({"algo": "crossq", "epsilon": 0.0}) == "CrossQ"

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 
@@ -10,20 +9,12 @@ import numpy as np
 import pytest
 
 from ebeac.analysis import endpoints, learnability
+from tests.fake_runs import write_run
 
 
 def _run(root, name, algo, seed, successes, heuristics="distance", env="drake_env/PickAndLift-v1", every=1000):
-    d = root / name
-    d.mkdir(parents=True)
-    cfg = {"algo": algo, "epsilon": 0.1 if algo == "ebeac" else 0.0, "heuristics": heuristics, "seed": seed,
-           "env_id": env, "total_steps": every * len(successes)}  # fmt: skip
-    (d / "config.json").write_text(json.dumps(cfg))
-    with open(d / "metrics.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["env_steps", "episodes", "eval_headline_return", "eval_headline_success", "eval_pi_s_success"])
-        for i, s in enumerate(successes):
-            w.writerow([every * (i + 1), 10 * (i + 1), 100 * s, s, s])
-    return d
+    return write_run(root, name, algo, successes, heuristics, env, seed, every,
+                     epsilon=0.1 if algo == "ebeac" else 0.0, return_per_success=100.0)  # fmt: skip
 
 
 def test_endpoint_is_the_exact_permutation_test_of_the_mean_success(tmp_path, capsys):

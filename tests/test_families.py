@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import csv
 import itertools
-import json
 import math
 
 import numpy as np
@@ -14,6 +13,7 @@ import pytest
 
 from ebeac.analysis.cli import report_main
 from ebeac.analysis.families import FamilyModel, design_matrix, observed_weight, shapley_matrix
+from tests.fake_runs import write_run
 
 
 def _game(values: dict[frozenset, float], n: int) -> np.ndarray:
@@ -95,18 +95,6 @@ def test_bootstrap_resamples_within_sets_and_is_reproducible():
     assert np.array_equal(ys, model.resample(500, seed=3)) and not np.array_equal(ys, model.resample(500, seed=4))
 
 
-def _run(root, name, heuristics, successes, env="drake_env/PickAndLift-v0", seed=0):
-    d = root / name
-    d.mkdir(parents=True)
-    cfg = {"algo": "ebeac", "epsilon": 0.1, "heuristics": heuristics, "env_id": env, "seed": seed, "total_steps": 3000}
-    (d / "config.json").write_text(json.dumps(cfg))
-    with open(d / "metrics.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["env_steps", "episodes", "eval_headline_return", "eval_headline_success"])
-        for i, s in enumerate(successes):
-            w.writerow([1000 * (i + 1), 10 * (i + 1), 0.0, s])
-
-
 def test_report_writes_families_per_env_id_with_the_lstsq_coefficients(tmp_path, capsys):
     import heuristics
 
@@ -124,7 +112,16 @@ def test_report_writes_families_per_env_id_with_the_lstsq_coefficients(tmp_path,
             spelt = h if tag == "v0" else ",".join(reversed(names))
             for k in range(3):
                 succ = rng.choice([0.0, 0.1, 0.5, 1.0], size=3)
-                _run(tmp_path / "runs", f"{tag}-{h.replace(',', '+')}-s{k}", spelt, succ, env, k)
+                write_run(
+                    tmp_path / "runs",
+                    f"{tag}-{h.replace(',', '+')}-s{k}",
+                    "ebeac",
+                    succ,
+                    spelt,
+                    env,
+                    k,
+                    total_steps=3000,
+                )
                 outcome.setdefault(env, []).append((frozenset(names), succ.mean()))
     out = tmp_path / "out"
     assert report_main([str(tmp_path / "runs"), "--out", str(out)]) == 0
@@ -148,6 +145,6 @@ def test_report_writes_families_per_env_id_with_the_lstsq_coefficients(tmp_path,
     assert "missing by size: 0: 1 of 1, 1: 6 of 6, 2: 15 of 15" in md  # v1
     # one heuristic set only: no ablation, no families files (and the stale ones go)
     single = tmp_path / "single"
-    _run(single, "one-s0", "grasp", [0.0, 1.0, 1.0])
+    write_run(single, "one-s0", "ebeac", [0.0, 1.0, 1.0], "grasp", total_steps=3000)
     assert report_main([str(single), "--out", str(out)]) == 0
     assert not (out / "families.md").exists() and not (out / "families.csv").exists()

@@ -5,7 +5,6 @@ estimates exactly, its bootstrap intervals within Monte Carlo error: rliable dra
 from __future__ import annotations
 
 import csv
-import json
 
 import numpy as np
 import pytest
@@ -16,6 +15,7 @@ from scipy.stats import mannwhitneyu
 from ebeac.analysis.cli import plot_main, report_main
 from ebeac.analysis.profiles import TAUS, profile, profile_ci
 from ebeac.analysis.stats import probability_of_improvement, two_sample_bootstrap_ci
+from tests.fake_runs import write_run
 
 
 def test_profile_is_the_fraction_of_runs_above_each_threshold():
@@ -61,18 +61,6 @@ def test_probability_of_improvement_matches_mann_whitney_and_rliable():
     assert lo == pytest.approx(ci["x,y"][0, 0], abs=0.02) and hi == pytest.approx(ci["x,y"][1, 0], abs=0.02)
 
 
-def _run(root, name, algo, successes, heuristics="distance", env="drake_env/PickAndLift-v0", seed=0):
-    d = root / name
-    d.mkdir(parents=True)
-    cfg = {"algo": algo, "epsilon": 0.1, "heuristics": heuristics, "env_id": env, "seed": seed, "total_steps": 3000}
-    (d / "config.json").write_text(json.dumps(cfg))
-    with open(d / "metrics.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["env_steps", "episodes", "eval_headline_return", "eval_headline_success"])
-        for i, s in enumerate(successes):
-            w.writerow([1000 * (i + 1), 10 * (i + 1), 0.0, s])
-
-
 def test_report_writes_profiles_and_improvement_and_plot_draws_them(tmp_path, capsys):
     rng = np.random.default_rng(2)
     runs = tmp_path / "runs"
@@ -82,7 +70,7 @@ def test_report_writes_profiles_and_improvement_and_plot_draws_them(tmp_path, ca
                                  ("ebeac-v1", "ebeac", "com", "drake_env/PickAndLift-v1", 3)):  # fmt: skip
         for k in range(n):
             succ = rng.choice([0.0, 0.1, 0.3, 0.6, 1.0], size=3)
-            _run(runs, f"{arm}-s{k}", algo, succ, h, env, k)
+            write_run(runs, f"{arm}-s{k}", algo, succ, h, env, k, total_steps=3000)
             finals.setdefault(arm, []).append((succ[-1], succ.mean()))
     out = tmp_path / "out"
     assert report_main([str(runs), "--out", str(out)]) == 0
@@ -114,7 +102,7 @@ def test_report_writes_profiles_and_improvement_and_plot_draws_them(tmp_path, ca
     assert (out / "profiles.png").stat().st_size > 10_000
     # more arms than share one panel (a panel each), four of them of one run (no interval: the profile itself)
     for k, h in enumerate(("alignment", "plan", "reachability", "distance,grasp")):
-        _run(runs, f"one-{k}-s0", "ebeac", [0.0, 0.5, 0.2 * k], h)
+        write_run(runs, f"one-{k}-s0", "ebeac", [0.0, 0.5, 0.2 * k], h, total_steps=3000)
     small = tmp_path / "small"
     assert report_main([str(runs), "--out", str(small)]) == 0 and plot_main([str(runs), "--out", str(small)]) == 0
     with open(small / "profiles.csv") as f:

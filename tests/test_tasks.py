@@ -3,6 +3,7 @@ options and bad objects in one line."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 
@@ -95,6 +96,59 @@ def test_pick_and_place_v2_is_v1_plus_two_observed_vectors_and_its_reward():
     assert held > 10 and i2["is_success"]
     v1.close()
     v2.close()
+
+
+def test_pick_and_place_v3_is_v2_with_its_reward():
+    from pydrake.common.eigen_geometry import Quaternion
+    from pydrake.math import RotationMatrix
+
+    from drake_env.scripted import Expert
+    from drake_env.tasks_v3.pick_and_place import open_fraction
+
+    v2, v3 = gym.make("drake_env/PickAndPlace-v2"), gym.make("drake_env/PickAndPlace-v3")
+    L = v3.unwrapped.observation_layout
+    o2, o3 = v2.reset(seed=3)[0], v3.reset(seed=3)[0]
+    expert, seen, done = Expert(v3), set(), False
+    while not done:  # the expert's episode on v3, its actions replayed on v2
+        np.testing.assert_array_equal(o2, o3)  # the same scene, start, observation and dynamics
+        a = expert(o3)
+        o2, r2, *_, i2 = v2.step(a)
+        o3, r3, term, trunc, i3 = v3.step(a)
+        done = term or trunc
+        assert {k: i2[k] for k in ("is_success", "is_grasped", "is_placed", "stage")} == {
+            k: i3[k] for k in ("is_success", "is_grasped", "is_placed", "stage")
+        }
+        # the reward recomputed from its definition, from the observation and v2's own evaluation
+        d, fingers = i3["cube_to_goal_m"], o3[L["finger_pos"]]
+        q = o3[L["cube_quat"]].astype(float)
+        R = RotationMatrix(Quaternion(q / np.linalg.norm(q))).matrix()  # Drake's, not the env's quat_matrix
+        corners = np.array(list(itertools.product((-0.02, 0.02), repeat=3))) @ R.T + o3[L["cube_pos"]]
+        on_goal = d < 0.02 and corners[:, 2].min() < 0.005  # the cube's lowest of its 8 corners
+        if i3["is_on_goal"]:
+            seen.add("on goal")
+            want = 0.75 + 0.25 * float(np.clip((fingers.min() - 0.02) / 0.02, 0, 1))
+            assert 0.25 * open_fraction(fingers) == pytest.approx(want - 0.75, abs=1e-6)
+            assert r3 - 110.0 * i3["is_success"] == pytest.approx(want, abs=1e-6)
+        elif i3["is_grasped"]:
+            seen.add("held")
+            assert r3 == pytest.approx(0.2 + 0.25 * (1 - math.tanh(5 * d)) + 0.25 * (1 - math.tanh(20 * d)), abs=1e-6)
+        else:
+            seen.add("reach")
+            assert r3 == pytest.approx(r2, abs=1e-6)  # reaching pays as v1 and v2
+        assert i3["is_on_goal"] == on_goal
+        assert r3 - 110.0 * i3["is_success"] <= 1.0
+    assert seen == {"reach", "held", "on goal"} and i3["is_success"] and r3 > 110.0
+    v2.close()
+    v3.close()
+
+
+def test_pick_and_place_v3_opening_pays_on_the_goal():
+    from drake_env.tasks_v3.pick_and_place import open_fraction
+
+    assert open_fraction(np.array([0.02, 0.02])) == 0.0  # closed on the 4 cm cube
+    assert open_fraction(np.array([0.03, 0.045])) == pytest.approx(0.5)  # the less open pad counts
+    assert open_fraction(np.array([0.045, 0.045])) == 1.0  # clipped at the release opening
+    assert open_fraction(np.array([0.0, 0.01])) == 0.0
 
 
 def test_unknown_task_option_is_one_line():

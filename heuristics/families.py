@@ -97,20 +97,53 @@ def cube_face_yaw(R_WC: np.ndarray) -> tuple[float, int]:
     return math.atan2(R_WC[1, side], R_WC[0, side]), up
 
 
-def alignment(kin, obs, s=None, out=None):
-    """(yaw error closing axis -> nearest face normal, approach tilt, cube tilt, cube face yaw mod 90 deg), rad.
+def grasp_face_yaw(R_WC: np.ndarray, half) -> tuple[float, int, float]:
+    """For a box of half-extents ``half``: the yaw (rad, unwrapped) of the normal of the side faces the pads should
+    close on, its most vertical axis, and the yaw period of that choice.
 
-    The yaw error takes one side-face normal's yaw and wraps it modulo 90 degrees: exact for an upright cube (the
-    other side normal projects 90 degrees away); for a tilted cube the projected normals are not 90 degrees
-    apart, and the error is off by up to about 0.02 / 0.05 / 0.13 rad at tilts of 0.2 / 0.3 / 0.5 rad."""
+    Of the two axes that are not the most vertical, the pads close along the narrower one (for Off-Centre-Lift's
+    16 x 4 x 4 cm box lying flat: across its 4 cm width; along its 16 cm length it does not fit the 9 cm opening). A
+    box looks the same after a half turn about its vertical axis, so the period is 180 degrees; when the two extents
+    are equal (a cube, or the box standing on end) either pair of faces will do, and it is 90 degrees, as
+    :func:`cube_face_yaw`."""
+    up = int(np.argmax(np.abs(R_WC[2])))
+    a, b = (up + 1) % 3, (up + 2) % 3
+    if half[a] == half[b]:
+        side, period = a, _HALF_PI
+    else:
+        side, period = (a if half[a] < half[b] else b), math.pi
+    return math.atan2(R_WC[1, side], R_WC[0, side]), up, period
+
+
+def wrap_period(angle: float, period: float) -> float:
+    """``angle`` modulo ``period``, in [-period/2, period/2] (:func:`wrap_quarter_turn` for 90 degrees)."""
+    if period == _HALF_PI:
+        return wrap_quarter_turn(angle)
+    a = angle - period * round(angle / period)
+    return min(max(a, -0.5 * period), 0.5 * period)
+
+
+def alignment(kin, obs, s=None, out=None):
+    """(yaw error closing axis -> nearest graspable face normal, approach tilt, object tilt, face yaw mod its period),
+    rad.
+
+    For a cube the yaw error takes one side-face normal's yaw and wraps it modulo 90 degrees: exact for an upright
+    cube (the other side normal projects 90 degrees away); for a tilted cube the projected normals are not 90 degrees
+    apart, and the error is off by up to about 0.02 / 0.05 / 0.13 rad at tilts of 0.2 / 0.3 / 0.5 rad. For a box
+    whose two horizontal extents differ, the graspable faces are the narrower pair and the period is 180 degrees
+    (:func:`grasp_face_yaw`): the yaw error is then in [-pi/2, pi/2]."""
     s, out = _scratch(kin, obs, s), _out(out, 4)
     R_WT, R_WC = s.R_WT, s.R_WC
     psi_gripper = math.atan2(R_WT[1, 1], R_WT[0, 1])  # closing axis y_T, projected on the table plane
-    psi_cube, up = cube_face_yaw(R_WC)
-    out[0] = wrap_quarter_turn(psi_cube - psi_gripper)
+    if s.view.is_cube:  # v0's arithmetic, bit for bit
+        psi_obj, up = cube_face_yaw(R_WC)
+        period = _HALF_PI
+    else:
+        psi_obj, up, period = grasp_face_yaw(R_WC, s.half)
+    out[0] = wrap_period(psi_obj - psi_gripper, period)
     out[1] = math.acos(min(max(-float(R_WT[2, 2]), -1.0), 1.0))  # approach axis z_T vs world -z
     out[2] = math.acos(min(abs(float(R_WC[2, up])), 1.0))
-    out[3] = wrap_quarter_turn(psi_cube)
+    out[3] = wrap_period(psi_obj, period)
     return out
 
 
@@ -263,7 +296,7 @@ def _build() -> dict[str, Heuristic]:
     offsets = chain_offsets(m)
     manip_high = float(np.prod([math.sqrt(1.0 + sum(offsets[i:]) ** 2) for i in range(6)]))
     d, n, r, b = (-DIFF_M, DIFF_M), (0.0, NORM_M), (-NORM_M, NORM_M), (0.0, 1.0)
-    q4 = (-_QUARTER_PI, _QUARTER_PI)
+    q2 = (-_HALF_PI, _HALF_PI)
     families = [
         Heuristic(
             "distance",
@@ -280,12 +313,13 @@ def _build() -> dict[str, Heuristic]:
             "alignment",
             4,
             ("yaw_error_rad", "tilt_rad", "cube_tilt_rad", "cube_face_yaw_rad"),
-            *_bounds(q4, (0.0, math.pi), (0.0, 0.96), q4),
+            *_bounds(q2, (0.0, math.pi), (0.0, 0.96), q2),
             alignment,
             "A parallel gripper grasps a cube best with its closing axis normal to a pair of faces, approaching "
             "from above: the yaw from the closing axis to the nearest face normal, modulo the cube's 90-degree "
             "symmetry, in [-pi/4, pi/4]; the approach axis' tilt from vertical; the cube's tilt off its faces; "
-            "the cube's face yaw modulo 90 degrees.",
+            "the cube's face yaw modulo 90 degrees. For a box with unequal sides the faces are its narrower "
+            "pair and the symmetry 180 degrees, so both yaws lie in [-pi/2, pi/2].",
         ),
         Heuristic(
             "grasp",

@@ -4,6 +4,8 @@ through the task's view (heuristics.view), Drake is read here only."""
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 import pinocchio as pin
@@ -31,6 +33,7 @@ def drake_truth(base) -> dict:
         "R_WT": X_WT.rotation().matrix().copy(),
         "R_WG": plant.GetFrameByName("gripper_base", s.robot).CalcPoseInWorld(ctx).rotation().matrix().copy(),
         "p_WC": plant.EvalBodyPoseInWorld(ctx, body).translation().copy(),
+        "R_WC": plant.EvalBodyPoseInWorld(ctx, body).rotation().matrix().copy(),
         "p_WGoal": plant.EvalBodyPoseInWorld(ctx, goal_body).translation() + np.asarray(b.goal_offset),
         "p_WCom": plant.CalcCenterOfMassPositionInWorld(ctx, [s.instances[b.object]]).copy(),
     }
@@ -153,3 +156,66 @@ def test_python_m_heuristics_unknown_env_is_one_line(capsys):
 
     assert main(["--env", "drake_env/Nope-v1"]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def narrowest_turn(R_WT: np.ndarray, R_WC: np.ndarray, half, period: float, step: float = 2e-4) -> float:
+    """The yaw turn of the closing axis, within [-period/2, period/2], that makes the object narrowest between the
+    pads: a brute-force search over turns of the object's width along the turned closing axis (a definition
+    independent of the family's face-normal arithmetic)."""
+    psi = math.atan2(R_WT[1, 1], R_WT[0, 1])
+    turns = np.arange(-period / 2, period / 2, step)
+    u = np.stack([np.cos(psi + turns), np.sin(psi + turns), np.zeros_like(turns)], axis=1)  # (n, 3) world
+    width = np.abs(u @ R_WC) @ np.asarray(half)  # half-width along u of the box with axes R_WC
+    return float(turns[np.argmin(width)])
+
+
+def test_alignment_turns_the_pads_to_the_narrowest_width(task):
+    """Along the expert's and random steps, wherever the object is upright: the family's yaw error is the turn that
+    makes the object narrowest between the pads (Drake's poses, brute force). For OffCentreLift's 16 x 4 x 4 cm box
+    that is the turn across its width, with a 180-degree period; for a cube either pair of faces, 90 degrees."""
+    _, env, rows = task
+    sl, half = env.heuristic_set.slices["alignment"], np.asarray(env.heuristic_set.view.half)
+    period = math.pi / 2 if half[0] == half[1] == half[2] else math.pi
+    checked = 0
+    for obs, _, truth in rows:
+        R_WC = truth["R_WC"]
+        if math.acos(min(abs(R_WC[2]).max(), 1.0)) > 0.02:
+            continue  # tilted: the family projects the face normal (its docstring bounds the error)
+        want = narrowest_turn(truth["R_WT"], R_WC, half, period)
+        if abs(abs(want) - period / 2) < 0.01:
+            continue  # on the wrap-around both signs are right
+        assert obs["heuristic"][sl][0] == pytest.approx(want, abs=2e-3)
+        checked += 1
+    assert checked >= 20
+
+
+def test_alignment_on_the_long_box_over_every_yaw():
+    """OffCentreLift-v1's box, upright at yaws all round, under a gripper spun about the vertical: the yaw error is
+    the brute-force narrowest turn (period 180 degrees), never the turn along the box's 16 cm length."""
+    env = HeuristicObservation(gym.make("drake_env/OffCentreLift-v1"), "alignment")
+    base, hs = env.unwrapped, env.heuristic_set
+    L, s = base.observation_layout, base.scene
+    state = env.reset(seed=0)[0]["state"].copy()
+    half = np.asarray(hs.view.half)
+    assert half[0] > half[1] == half[2]  # a long box
+    rng = np.random.default_rng(0)
+    checked = 0
+    for _ in range(80):
+        q = hs.kin.home_q + np.r_[0, 0, 0, 0, 0, rng.uniform(-3, 3)]
+        s.plant.SetPositions(s.ik_context, s.robot, np.r_[q, 0.0, 0.0])
+        R_WT = s.tcp_frame.CalcPoseInWorld(s.ik_context).rotation().matrix()
+        yaw = rng.uniform(-2 * math.pi, 2 * math.pi)
+        R_WC = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]])
+        obs = state.copy()
+        obs[L["joint_pos"]] = q
+        obs[L["box_quat"]] = [math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]
+        want = narrowest_turn(R_WT, R_WC, half, math.pi)
+        if abs(abs(want) - math.pi / 2) < 0.01:
+            continue
+        z = hs(obs)
+        assert z[0] == pytest.approx(want, abs=2e-3)
+        long_axis_turn = math.atan2(R_WC[1, 0], R_WC[0, 0]) - math.atan2(R_WT[1, 1], R_WT[0, 1])
+        assert abs(math.remainder(z[0] - long_axis_turn, math.pi)) == pytest.approx(math.pi / 2, abs=2e-3)
+        checked += 1
+    assert checked >= 60
+    env.close()

@@ -171,8 +171,9 @@ def narrowest_turn(R_WT: np.ndarray, R_WC: np.ndarray, half, period: float, step
 
 def test_alignment_turns_the_pads_to_the_narrowest_width(task):
     """Along the expert's and random steps, wherever the object is upright: the family's yaw error is the turn that
-    makes the object narrowest between the pads (Drake's poses, brute force). For OffCentreLift's 16 x 4 x 4 cm box
-    that is the turn across its width, with a 180-degree period; for a cube either pair of faces, 90 degrees."""
+    makes the object narrowest between the pads (Drake's poses, brute force). These states keep the error within
+    about 45 degrees, where a 90- and a 180-degree period agree; the box's 180-degree period is checked over every
+    yaw by the next test."""
     _, env, rows = task
     sl, half = env.heuristic_set.slices["alignment"], np.asarray(env.heuristic_set.view.half)
     period = math.pi / 2 if half[0] == half[1] == half[2] else math.pi

@@ -142,7 +142,7 @@ def test_pick_and_place_v3_is_v2_with_its_reward():
     v3.close()
 
 
-def test_pick_and_place_v3_opening_pays_on_the_goal():
+def test_open_fraction_of_the_less_open_pad():
     from drake_env.tasks_v3.pick_and_place import open_fraction
 
     assert open_fraction(np.array([0.02, 0.02])) == 0.0  # closed on the 4 cm cube

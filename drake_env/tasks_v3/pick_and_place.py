@@ -36,8 +36,8 @@ class PickAndPlaceV3(PickAndPlaceV2):
     (scene, start, observation, success, episode end and dynamics the same) but for the reward.
 
     ## Rewards
-    Every per-step reward is at most 1, so the success bonus (110) is worth more than never finishing
-    (``1 / (1 - 0.99) = 100`` at the learners' discount), and success ends the episode.
+    Every per-step reward is at most 1 and success ends the episode, so the success bonus (110) is worth more than
+    never finishing for every discount up to 0.99 (``1 / (1 - γ)``: 50 at the learners' default γ = 0.98).
 
     * On the goal (``info["is_on_goal"]``: the cube within 2 cm of the goal point and its lowest corner within 5 mm of
       the table; unlike v1's placed, it need not be resting): ``r = 0.75 + 0.25 open``, in [0.75, 1], whether held
@@ -46,7 +46,8 @@ class PickAndPlaceV3(PickAndPlaceV2):
       ``d`` the cube's distance to the goal point: in (0.2, 0.7].
     * Else: ``r = -0.1 - d(tcp, cube)`` (< 0), as v1.
     * Success (as v1: placed and resting, fingers open and clear): ``+110``; it terminates.
-    Ranges as v1's: 1, negative without holding; 2, in (0, 100) without success; 3, above 100 with it.
+    Ranges as v1's: 1, negative for an episode that never holds (or pushes) the cube onto the goal; 2, in (0, 100)
+    without success; 3, above 100 with it.
 
     Why (RESULTS.md, v2's learnability check): v2's policy carried the cube to 2.5-6.8 cm of the goal point and
     held it there, lifted, to the end of every episode. v2 paid 0.81 per step for holding it 2.6 cm away and 0.9 at

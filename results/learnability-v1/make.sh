@@ -4,11 +4,12 @@
 #   bash results/learnability-v1/make.sh
 set -euo pipefail
 out=results/learnability-v1
-for task in PickAndPlace-v1 OffCentreLift-v1 PickAndPlace-v2; do
-    run=runs/learnability-v1/$task-ebeac-s0
-    if [ -d "$run" ]; then
-        ebeac-report "$run" --out "$out/$task" --save-trials --include-unfinished > /dev/null
+for task in PickAndPlace-v1 OffCentreLift-v1 PickAndPlace-v2 PickAndPlace-v3; do
+    runs=(runs/learnability-v1/$task-*-s0)   # v3: EBE-AC and SAC (the plan's 18:14 addendum)
+    if [ -d "${runs[0]}" ]; then
+        ebeac-report "${runs[@]}" --out "$out/$task" --save-trials --include-unfinished > /dev/null
     fi
+    [ -d "$out/$task/trials" ] || continue   # a task whose runs are neither here nor committed yet
     ebeac-report "$out/$task/trials" --out "$out/$task" --include-unfinished
     ebeac-plot   "$out/$task/trials" --out "$out/$task" --include-unfinished
 done

@@ -2,7 +2,7 @@
 
 ``import drake_env`` registers every id in :data:`TASKS`: v0 (``PickAndLift-v0``, ``Reach-v0``: kept as committed,
 so ``results/`` stays reproducible) and the v1 tasks built on :mod:`drake_env.task_env` (one file each, under
-``drake_env/tasks_v1/``; ``PickAndPlace-v2`` and ``-v3`` under ``drake_env/tasks_v2/`` and ``tasks_v3/``).
+``drake_env/tasks_v1/``; ``PickAndPlace-v2``, ``-v3`` and ``-v4`` under ``drake_env/tasks_v2/`` to ``tasks_v4/``).
 """
 
 import warnings
@@ -22,6 +22,7 @@ TASKS = (
     ("drake_env/OffCentreLift-v1", "drake_env.tasks_v1.off_centre_lift:OffCentreLiftV1", 100),
     ("drake_env/PickAndPlace-v2", "drake_env.tasks_v2.pick_and_place:PickAndPlaceV2", 100),
     ("drake_env/PickAndPlace-v3", "drake_env.tasks_v3.pick_and_place:PickAndPlaceV3", 100),
+    ("drake_env/PickAndPlace-v4", "drake_env.tasks_v4.pick_and_place:PickAndPlaceV4", 100),
 )
 """(id, entry point, step limit) of every registered env: a new task is its file plus one line here."""
 

@@ -142,6 +142,79 @@ def test_pick_and_place_v3_is_v2_with_its_reward():
     v3.close()
 
 
+def _set_down_off_goal(env):
+    """The expert grasps and lifts the cube; then the arm carries it 4 cm away from the goal and presses it down
+    onto the table, fingers still closed, and holds there. Returns the infos and rewards of those last steps."""
+    from drake_env.scripted import Expert
+
+    L = env.unwrapped.observation_layout
+    obs, _ = env.reset(seed=3)
+    expert = Expert(env)
+    for _ in range(40):
+        obs, *_, info = env.step(expert(obs))
+        if info["is_grasped"] and obs[L["cube_pos"]][2] > 0.05:
+            break
+    assert info["is_grasped"]
+    away = -np.sign(obs[L["cube_to_goal"]][:2])
+    out = []
+    for move in [(*away, 0.0)] * 2 + [(0.0, 0.0, -1.0)] * 5:
+        obs, r, *_, info = env.step(np.r_[move, 1.0].astype(np.float32))
+        out.append((info, r, obs[L["cube_pos"]][2]))
+    return out
+
+
+def test_pick_and_place_v4_keeps_a_cube_set_down_in_hand():
+    """v3 paid -0.1 for pressing a held cube onto the table off the goal (the pads' forces turn past the holding
+    rule's angle); v4 counts it as still in hand and pays v3's held reward, and it is the same env otherwise."""
+    v3, v4 = gym.make("drake_env/PickAndPlace-v3"), gym.make("drake_env/PickAndPlace-v4")
+    steps3, steps4 = _set_down_off_goal(v3), _set_down_off_goal(v4)
+    pressed = [k for k, (info, _, z) in enumerate(steps3) if not info["is_grasped"] and z < 0.021]
+    assert pressed, "the press onto the table should break holding"
+    for k, ((i3, r3, z3), (i4, r4, z4)) in enumerate(zip(steps3, steps4, strict=True)):
+        assert z3 == z4 and i3["is_grasped"] == i4["is_grasped"] and i4["is_in_hand"]  # same dynamics
+        assert not i3["is_on_goal"] and i3["cube_to_goal_m"] > 0.05
+        d = i4["cube_to_goal_m"]
+        held = 0.2 + 0.25 * (1 - math.tanh(5 * d)) + 0.25 * (1 - math.tanh(20 * d))
+        assert r4 == pytest.approx(held, abs=1e-6)
+        assert r3 == (pytest.approx(held, abs=1e-6) if k not in pressed else pytest.approx(-0.1 - i3["tcp_to_cube_m"]))
+    v3.close()
+    v4.close()
+
+
+def test_pick_and_place_v4_never_pays_the_press_from_above():
+    """The press of issue 18 (gripper closed in the air, pushed onto the top face): never in hand, as never held."""
+    env = gym.make("drake_env/PickAndPlace-v4")
+    L = env.unwrapped.observation_layout
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        for t in range(50):
+            tcp, cube = obs[L["tcp_pos"]], obs[L["cube_pos"]]
+            goal = np.r_[cube[:2], cube[2] + (0.01 if t >= 20 else 0.06)]
+            obs, r, *_, info = env.step(np.r_[np.clip((goal - tcp) / 0.03, -1, 1), 1.0].astype(np.float32))
+            assert not info["is_in_hand"] and r < 0
+        assert np.all(np.linalg.norm(env.unwrapped.pad_forces.f_P["cube"], axis=1) > 20.0)  # it does press
+    env.close()
+
+
+def test_pick_and_place_v4_expert_episode_is_v3s():
+    """Along the expert's episode (it never presses the cube into the table) v4 gives v3's rewards step for step."""
+    from drake_env.scripted import Expert
+
+    v3, v4 = gym.make("drake_env/PickAndPlace-v3"), gym.make("drake_env/PickAndPlace-v4")
+    o3, o4 = v3.reset(seed=5)[0], v4.reset(seed=5)[0]
+    expert, done = Expert(v4), False
+    while not done:
+        np.testing.assert_array_equal(o3, o4)
+        a = expert(o4)
+        o3, r3, *_, i3 = v3.step(a)
+        o4, r4, term, trunc, i4 = v4.step(a)
+        done = term or trunc
+        assert r3 == r4
+    assert i4["is_success"]
+    v3.close()
+    v4.close()
+
+
 def test_open_fraction_of_the_less_open_pad():
     from drake_env.tasks_v3.pick_and_place import open_fraction
 

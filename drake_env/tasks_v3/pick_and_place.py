@@ -76,11 +76,15 @@ class PickAndPlaceV3(PickAndPlaceV2):
         ev["is_on_goal"] = ev["cube_to_goal_m"] < self.success_m and self.lowest_z(obs, "cube") < ON_TABLE_M
         return ev
 
+    def held_for_reward(self, ev: dict) -> bool:
+        """What the reward counts as held: holding (:func:`drake_env.grasp.is_holding`)."""
+        return ev["is_grasped"]
+
     def compute_dense_reward(self, obs, ev):
         r_reach = r_grasp = r_place = 0.0
         if ev["is_on_goal"]:
             r_place = ON_GOAL_REWARD + OPEN_REWARD * open_fraction(obs[self.observation_layout["finger_pos"]])
-        elif ev["is_grasped"]:
+        elif self.held_for_reward(ev):
             d = ev["cube_to_goal_m"]
             r_grasp = HELD_REWARD + CARRY_REWARD[0] * (1 - math.tanh(5 * d)) + CARRY_REWARD[1] * (1 - math.tanh(20 * d))
         else:

@@ -59,6 +59,7 @@ class StopRequest:
         self.signum: int | None = None
         self.escalate = escalate
         self._previous: dict[int, object] = {}
+        self._depth = 0
 
     @property
     def requested(self) -> bool:
@@ -74,11 +75,17 @@ class StopRequest:
         log.warning("%s: stopping after this step, with a checkpoint (again to stop at once)", signal.strsignal(signum))
 
     def __enter__(self) -> StopRequest:
-        if threading.current_thread() is threading.main_thread():
+        # Re-entrant: the command line enters it before it prints "run dir:", and Trainer.train() again; only the
+        # outermost entry installs the handlers and its exit restores the previous ones.
+        self._depth += 1
+        if self._depth == 1 and threading.current_thread() is threading.main_thread():
             self._previous = {sig: signal.signal(sig, self._handle) for sig in STOP_SIGNALS}
         return self
 
     def __exit__(self, *exc: object) -> None:
+        self._depth -= 1
+        if self._depth:
+            return
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)  # type: ignore[arg-type]
         self._previous = {}

@@ -223,13 +223,34 @@ def test_ebeac_train_interrupted_at_a_random_moment_says_how_to_resume(tmp_path,
         f"; resume with: ebeac-train --resume {run_dir}"
     )
     n = int(last.split("env_steps=")[1].split(";")[0])
-    assert 0 < n <= 1200 and _state(run_dir)["meta"]["env_steps"] == n
+    assert 0 <= n <= 1200 and _state(run_dir)["meta"]["env_steps"] == n  # 0 on a loaded machine: before any step
     done = subprocess.run(
         [*_TRAIN, "--resume", str(run_dir)],
         capture_output=True,
         text=True,
         timeout=180,
     )
+    assert done.returncode == 0, done.stderr
+    with open(run_dir / "metrics.csv") as f:
+        assert [int(float(r["env_steps"])) for r in csv.DictReader(f)] == [600, 1200]
+
+
+def test_ebeac_train_stopped_right_after_its_run_dir_line_stops_with_a_checkpoint(tmp_path):
+    """A SIGTERM at once after "run dir:" (before the first env step on any machine): the same clean stop, exit 143
+    and a resumable checkpoint, not the default action of the signal (found on a loaded machine, where setting up
+    the run's log took over a second after that line and a SIGTERM there killed the process)."""
+    run_dir = tmp_path / "run"
+    proc = subprocess.Popen(_cli(run_dir), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    assert proc.stdout.readline().startswith("run dir:")
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("interrupted at env_steps=") and "Traceback" not in err, err
+    n = int(last.split("env_steps=")[1].split(";")[0])
+    assert _state(run_dir)["meta"]["env_steps"] == n
+    done = subprocess.run([*_TRAIN, "--resume", str(run_dir)], capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr
     with open(run_dir / "metrics.csv") as f:
         assert [int(float(r["env_steps"])) for r in csv.DictReader(f)] == [600, 1200]

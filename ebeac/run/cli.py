@@ -142,10 +142,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     from tqdm.contrib.logging import logging_redirect_tqdm
 
-    print(f"run dir: {trainer.run_dir}", flush=True)
     try:
-        with logging_redirect_tqdm():
-            row = trainer.train()
+        with trainer.stop:  # entered before "run dir:" is printed: a signal after that line is a stop request
+            print(f"run dir: {trainer.run_dir}", flush=True)
+            with logging_redirect_tqdm():
+                row = trainer.train()
     except NonFiniteLossError as exc:
         print(f"ebeac-train: error: {exc}", file=sys.stderr)
         return 1

@@ -194,14 +194,14 @@ class Trainer:
         cfg, c = self.config, self.counters
         row: dict[str, float] = {}
         try:
-            self.log = RunLog(self.run_dir, cfg.total_steps, c["env_steps"], self.resumed, self.metric_rows,
-                              cfg.tensorboard, cfg.progress)  # fmt: skip
-            machine.record_start(self.run_dir, c["env_steps"])  # which CPU trained which steps
-            if self.resumed and c["env_steps"] >= cfg.total_steps:
-                # Nothing left to train: make agent.pt and the records match the checkpoint, report its last row.
-                self._save()
-                row = parse_row(self.log.rows[-1]) if self.log.rows else {}
-            with self.stop:
+            with self.stop:  # a signal from here on is a stop request (a no-op if the caller entered it already)
+                self.log = RunLog(self.run_dir, cfg.total_steps, c["env_steps"], self.resumed, self.metric_rows,
+                                  cfg.tensorboard, cfg.progress)  # fmt: skip
+                machine.record_start(self.run_dir, c["env_steps"])  # which CPU trained which steps
+                if self.resumed and c["env_steps"] >= cfg.total_steps:
+                    # Nothing left to train: make agent.pt and the records match the checkpoint, report its last row.
+                    self._save()
+                    row = parse_row(self.log.rows[-1]) if self.log.rows else {}
                 row = self._loop() or row
         finally:
             if self.log is not None:

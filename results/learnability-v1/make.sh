@@ -4,8 +4,8 @@
 #   bash results/learnability-v1/make.sh
 set -euo pipefail
 out=results/learnability-v1
-for task in PickAndPlace-v1 OffCentreLift-v1 PickAndPlace-v2 PickAndPlace-v3; do
-    runs=(runs/learnability-v1/$task-*-s0)   # v3: EBE-AC and SAC (the plan's 18:14 addendum)
+for task in PickAndPlace-v1 OffCentreLift-v1 PickAndPlace-v2 PickAndPlace-v3 PickAndPlace-v4; do
+    runs=(runs/learnability-v1/$task-*-s0)   # v3, v4: EBE-AC and SAC (the plan's addenda)
     if [ -d "${runs[0]}" ]; then
         ebeac-report "${runs[@]}" --out "$out/$task" --save-trials --include-unfinished > /dev/null
     fi

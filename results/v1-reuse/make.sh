@@ -21,5 +21,5 @@ for task in pickandplace offcentre; do
     python -m ebeac.analysis.endpoints "$out/trials" --out "$out/secondary.md" "${args[@]}"
 done
 python -m ebeac.analysis.endpoints results/v1-reuse/*/trials --holm --out results/v1-reuse/primary-holm.md \
-    --compare "EBE-AC(0.1) with $D on PickAndPlace-v2" "SAC on PickAndPlace-v2" mean_success \
+    --compare "EBE-AC(0.1) with $D on PickAndPlace-v4" "SAC on PickAndPlace-v4" mean_success \
     --compare "EBE-AC(0.1) with $D on OffCentreLift-v1" "SAC on OffCentreLift-v1" mean_success

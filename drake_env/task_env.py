@@ -347,15 +347,18 @@ def dist(obs: np.ndarray, a: slice, b: slice | np.ndarray) -> float:
 
 
 def place_reward(placed: bool, grasped: bool, to_goal_m: float, tcp_to_object_m: float, success: bool, bonus: float,
-                 held: float = 0.5, carry: float = 0.4):  # fmt: skip
-    """The staged reward of the tasks that set an object down (Pick-and-Place, Stack): 1 per step once placed, else
-    ``held + carry (1 - tanh(5 d(object, goal)))`` while held, else ``-0.1 - d(tcp, object)``; plus ``bonus`` on
+                 held: float = 0.5, carry: float = 0.4, carry_near: float = 0.0, place: float = 1.0):  # fmt: skip
+    """The staged reward of the tasks that set an object down (Pick-and-Place, Stack): ``place`` per step once placed
+    (1 by default), else ``held + carry (1 - tanh(5 d)) + carry_near (1 - tanh(20 d))`` while held (``d`` the
+    object's distance to the goal; ``carry_near`` 0 by default), else ``-0.1 - d(tcp, object)``; plus ``bonus`` on
     success. Returns ``(reward, parts)`` with the parts as ``info``'s ``reward_*``."""
     r_reach = r_grasp = r_place = 0.0
     if placed:
-        r_place = 1.0
+        r_place = place
     elif grasped:
         r_grasp = held + carry * (1.0 - math.tanh(5.0 * to_goal_m))
+        if carry_near:
+            r_grasp += carry_near * (1.0 - math.tanh(20.0 * to_goal_m))
     else:
         r_reach = -0.1 - tcp_to_object_m
     r_success = bonus if success else 0.0

@@ -55,7 +55,6 @@ WAYPOINTS = ("pregrasp", "grasp", "target")
 """Plan phases 0, 1, 2 and their waypoints (also the IK cache's phase keys)."""
 _ARM = tuple(j.removesuffix("_joint") for j in robot_model.ARM_JOINTS)
 _HALF_PI = 0.5 * math.pi
-_QUARTER_PI = 0.25 * math.pi
 
 
 def _scratch(kin: Kinematics, obs: np.ndarray, s: Scratch | None) -> Scratch:
@@ -70,10 +69,15 @@ def _norm3(v: np.ndarray) -> float:
     return math.sqrt(float(v[0]) ** 2 + float(v[1]) ** 2 + float(v[2]) ** 2)
 
 
+def wrap_period(angle: float, period: float) -> float:
+    """``angle`` modulo ``period``, in [-period/2, period/2]."""
+    a = angle - period * round(angle / period)
+    return min(max(a, -0.5 * period), 0.5 * period)
+
+
 def wrap_quarter_turn(angle: float) -> float:
     """``angle`` modulo 90 degrees, in [-pi/4, pi/4] (a cube looks the same after a quarter turn)."""
-    a = angle - _HALF_PI * round(angle / _HALF_PI)
-    return min(max(a, -_QUARTER_PI), _QUARTER_PI)
+    return wrap_period(angle, _HALF_PI)
 
 
 # ---------------------------------------------------------------------------------------------- distance
@@ -90,13 +94,6 @@ def distance(kin, obs, s=None, out=None):
 
 
 # --------------------------------------------------------------------------------------------- alignment
-def cube_face_yaw(R_WC: np.ndarray) -> tuple[float, int]:
-    """Yaw (rad, unwrapped) of a side-face normal of the cube, and the index of its most vertical axis."""
-    up = int(np.argmax(np.abs(R_WC[2])))
-    side = (up + 1) % 3
-    return math.atan2(R_WC[1, side], R_WC[0, side]), up
-
-
 def grasp_face_yaw(R_WC: np.ndarray, half) -> tuple[float, int, float]:
     """For a box of half-extents ``half``: the yaw (rad, unwrapped) of the normal of the side faces the pads should
     close on, its most vertical axis, and the yaw period of that choice.
@@ -104,8 +101,8 @@ def grasp_face_yaw(R_WC: np.ndarray, half) -> tuple[float, int, float]:
     Of the two axes that are not the most vertical, the pads close along the narrower one (for Off-Centre-Lift's
     16 x 4 x 4 cm box lying flat: across its 4 cm width; along its 16 cm length it does not fit the 9 cm opening). A
     box looks the same after a half turn about its vertical axis, so the period is 180 degrees; when the two extents
-    are equal (a cube, or the box standing on end) either pair of faces will do, and it is 90 degrees, as
-    :func:`cube_face_yaw`."""
+    are equal (a cube, or the box standing on end) either pair of faces will do, and it is 90 degrees (a cube's
+    values are v0's, bit for bit)."""
     up = int(np.argmax(np.abs(R_WC[2])))
     a, b = (up + 1) % 3, (up + 2) % 3
     if half[a] == half[b]:
@@ -113,14 +110,6 @@ def grasp_face_yaw(R_WC: np.ndarray, half) -> tuple[float, int, float]:
     else:
         side, period = (a if half[a] < half[b] else b), math.pi
     return math.atan2(R_WC[1, side], R_WC[0, side]), up, period
-
-
-def wrap_period(angle: float, period: float) -> float:
-    """``angle`` modulo ``period``, in [-period/2, period/2] (:func:`wrap_quarter_turn` for 90 degrees)."""
-    if period == _HALF_PI:
-        return wrap_quarter_turn(angle)
-    a = angle - period * round(angle / period)
-    return min(max(a, -0.5 * period), 0.5 * period)
 
 
 def alignment(kin, obs, s=None, out=None):
@@ -135,11 +124,7 @@ def alignment(kin, obs, s=None, out=None):
     s, out = _scratch(kin, obs, s), _out(out, 4)
     R_WT, R_WC = s.R_WT, s.R_WC
     psi_gripper = math.atan2(R_WT[1, 1], R_WT[0, 1])  # closing axis y_T, projected on the table plane
-    if s.view.is_cube:  # v0's arithmetic, bit for bit
-        psi_obj, up = cube_face_yaw(R_WC)
-        period = _HALF_PI
-    else:
-        psi_obj, up, period = grasp_face_yaw(R_WC, s.half)
+    psi_obj, up, period = grasp_face_yaw(R_WC, s.half)
     out[0] = wrap_period(psi_obj - psi_gripper, period)
     out[1] = math.acos(min(max(-float(R_WT[2, 2]), -1.0), 1.0))  # approach axis z_T vs world -z
     out[2] = math.acos(min(abs(float(R_WC[2, up])), 1.0))

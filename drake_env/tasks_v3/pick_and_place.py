@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from ..task_env import RELEASE_OPEN_M
+from ..task_env import RELEASE_OPEN_M, place_reward
 from ..tasks_v1.pick_and_place import CUBE
 from ..tasks_v2.pick_and_place import PickAndPlaceV2
 
@@ -81,14 +79,8 @@ class PickAndPlaceV3(PickAndPlaceV2):
         return ev["is_grasped"]
 
     def compute_dense_reward(self, obs, ev):
-        r_reach = r_grasp = r_place = 0.0
-        if ev["is_on_goal"]:
-            r_place = ON_GOAL_REWARD + OPEN_REWARD * open_fraction(obs[self.observation_layout["finger_pos"]])
-        elif self.held_for_reward(ev):
-            d = ev["cube_to_goal_m"]
-            r_grasp = HELD_REWARD + CARRY_REWARD[0] * (1 - math.tanh(5 * d)) + CARRY_REWARD[1] * (1 - math.tanh(20 * d))
-        else:
-            r_reach = -0.1 - ev["tcp_to_cube_m"]
-        r_success = self.success_bonus if ev["is_success"] else 0.0
-        parts = {"reward_reach": r_reach, "reward_grasp": r_grasp, "reward_place": r_place, "reward_success": r_success}
-        return r_reach + r_grasp + r_place + r_success, parts
+        on_goal, fingers = ev["is_on_goal"], obs[self.observation_layout["finger_pos"]]
+        place = ON_GOAL_REWARD + OPEN_REWARD * open_fraction(fingers) if on_goal else 0.0
+        return place_reward(on_goal, self.held_for_reward(ev), ev["cube_to_goal_m"], ev["tcp_to_cube_m"],
+                            ev["is_success"], self.success_bonus, held=HELD_REWARD, carry=CARRY_REWARD[0],
+                            carry_near=CARRY_REWARD[1], place=place)  # fmt: skip

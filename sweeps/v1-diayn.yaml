@@ -6,6 +6,7 @@ algos: [diayn, "ebeac-diayn:0.2"]
 heuristics: ["distance,alignment,grasp"]
 seeds: [0, 1, 2, 3, 4]
 sweep_dir: runs/sweeps/v1-diayn
+committed: results/v1-diayn/trials   # finished trials kept in git: a fresh clone skips them
 cpus_per_trial: 1
 config:
   env_id: drake_env/PickAndLift-v1

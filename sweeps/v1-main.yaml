@@ -5,6 +5,7 @@ algos: [sac, "ebeac:0.1"]
 heuristics: ["distance,alignment,grasp"]
 seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
 sweep_dir: runs/sweeps/v1-main
+committed: results/v1-main/trials   # finished trials kept in git: a fresh clone skips them
 cpus_per_trial: 1
 config:
   env_id: drake_env/PickAndLift-v1

@@ -6,6 +6,7 @@ algos: [sac, "ebeac:0.1"]
 heuristics: ["distance,alignment,grasp", "distance,alignment,grasp,com"]
 seeds: [0, 1, 2, 3, 4]
 sweep_dir: runs/sweeps/v1-reuse-offcentre
+committed: results/v1-reuse/offcentre/trials   # finished trials kept in git: a fresh clone skips them
 cpus_per_trial: 1
 config:
   env_id: drake_env/OffCentreLift-v1

@@ -7,6 +7,7 @@ algos: [sac, "ebeac:0.1"]
 heuristics: ["distance,alignment,grasp"]
 seeds: [0, 1, 2, 3, 4]
 sweep_dir: runs/sweeps/v1-reuse-pickandplace
+committed: results/v1-reuse/pickandplace/trials   # finished trials kept in git: a fresh clone skips them
 cpus_per_trial: 1
 config:
   env_id: drake_env/PickAndPlace-v4

@@ -180,6 +180,45 @@ def _parse(argv):
     return sweep_cli.build_parser().parse_args(argv)
 
 
+def test_a_fresh_clone_skips_the_trials_committed_finished_and_runs_the_rest(tmp_path, capsys):
+    """Each session may get a new machine: ``runs/`` is gone, the trials' metrics kept in git are not. A sweep given
+    them as ``committed`` skips the finished ones and runs the rest; a committed copy with other settings stops it."""
+    from ebeac.analysis.cli import report_main
+
+    first = tmp_path / "session1"
+    cfg = sweep_grid.grid(sweep_cli.build_spec(_parse(_sweep_args(first))))[0][1].to_dict()
+    assert sweep.run_trial(cfg, 1)["status"] == "finished"
+    assert report_main([str(first), "--out", str(tmp_path / "results"), "--save-trials"]) == 0
+    kept = tmp_path / "results" / "trials"
+    assert (kept / "sac-s0" / "trial.json").is_file() and not (kept / "sac-s0" / "checkpoints").exists()
+    capsys.readouterr()
+    fresh = tmp_path / "session2"  # the sweep folder of a new machine: empty
+
+    def run(*extra):
+        spec_file = tmp_path / "sweep.yaml"
+        spec_file.write_text(f"committed: {kept}\n")
+        return sweep_main([str(spec_file), *_sweep_args(fresh, *extra), "--seeds", "0,1", "--dry-run"])
+
+    assert run() == 0
+    out = capsys.readouterr().out
+    assert "sac-s0" in out and f"(skipped: finished in {kept / 'sac-s0'})" in out
+    assert "sac-s1" in out.split(f"{kept / 'sac-s0'}")[1] and "new" in out and "1 of 2 trials finished" in out
+    # Not a dry run: with every trial committed finished, nothing runs (no Ray) and nothing is written.
+    assert sweep_main([str(tmp_path / "sweep.yaml"), *_sweep_args(fresh)]) == 0
+    assert "1 of 1 trials finished" in capsys.readouterr().out and not fresh.exists()
+    assert run("--set", "gamma=0.5") == 2
+    assert f"committed trial {kept / 'sac-s0'} was run with other settings: gamma=0.98 (sweep: 0.5)" in _error_line(
+        capsys
+    )
+    assert run("--set", "total_steps=60") == 2
+    assert "has total_steps=120, the sweep asks 60" in _error_line(capsys)
+    assert run("--set", "total_steps=240") == 0  # a longer budget: the copy has no checkpoint, so the trial runs
+    assert "0 of 2 trials finished" in capsys.readouterr().out
+    (kept / "sac-s0" / "trial.json").write_text(json.dumps({"status": "running"}))  # saved at a session's end
+    assert run() == 0 and "0 of 2 trials finished" in capsys.readouterr().out
+    assert not fresh.exists()  # dry runs write nothing
+
+
 def test_a_sweep_keeps_checkpoints_it_cannot_read(tmp_path, monkeypatch):
     """A machine error reading a checkpoint fails the trial and keeps its files; a corrupt checkpoint is moved to
     .discarded/ (reports skip it) and the trial starts again."""

@@ -14,6 +14,8 @@ has one (a readable one; else from the start: a trial whose checkpoint is corrup
 ``<sweep_dir>/.discarded/`` first, never deleted). An existing trial must have the grid's configuration: rerunning a
 sweep with other settings for the same trial directories stops with an error naming the keys, except
 ``total_steps``, which may grow (finished trials then continue from their last checkpoint to the new total).
+With ``committed`` (a folder of trials' metrics kept in git), a trial that is absent here but finished there is
+skipped: a fresh clone resumes the sweep from what earlier sessions committed (their unfinished trials start again).
 
 The grid is :mod:`ebeac.run.sweep_grid`'s; the command line :mod:`ebeac.run.sweep_cli`'s.
 """
@@ -34,7 +36,7 @@ from typing import Any
 from ebeac import checkpoint, files
 from ebeac.config import TrainConfig
 from ebeac.errors import CheckpointError
-from ebeac.run.sweep_grid import STATUS_FILE, SweepSpec, check_existing, grid, trial_status
+from ebeac.run.sweep_grid import STATUS_FILE, SweepSpec, check_existing, committed_finished, grid, trial_status
 
 log = logging.getLogger("ebeac.sweep")
 
@@ -160,10 +162,17 @@ def run_sweep(
     trials = grid(spec)
     existing = {name: check_existing(name, cfg) for name, cfg in trials}  # ValueError before anything runs
     sweep_dir = Path(spec.sweep_dir)
-    todo = [(n, c) for n, c in trials if trial_status(Path(c.run_dir)) != "finished" or existing[n] == "longer"]
-    todo_names = {n for n, _ in todo}
     results = {} if results is None else results
-    results.update({n: {"status": "finished", "skipped": True} for n, _ in trials if n not in todo_names})
+    for name, cfg in trials:  # finished in the committed folder (and not here): skipped, the copy named
+        if existing[name] == "none" and committed_finished(name, cfg, spec.committed):
+            results[name] = {"status": "finished", "skipped": True, "committed": str(Path(spec.committed) / name)}
+    todo = [
+        (n, c)
+        for n, c in trials
+        if n not in results and (trial_status(Path(c.run_dir)) != "finished" or existing[n] == "longer")
+    ]
+    skipped = {n for n, _ in trials} - {n for n, _ in todo} - set(results)
+    results.update({n: {"status": "finished", "skipped": True} for n in skipped})
     log.info("sweep %s: %d trials, %d finished, %d to run", sweep_dir, len(trials), len(results), len(todo))
     for name, cfg in todo:
         results[name] = {"status": trial_status(Path(cfg.run_dir))}

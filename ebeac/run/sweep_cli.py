@@ -16,7 +16,7 @@ from typing import Any
 from ebeac.algos import registry
 from ebeac.rollout.envs import check_env_pair
 from ebeac.run.sweep import run_sweep
-from ebeac.run.sweep_grid import SweepSpec, check_existing, grid
+from ebeac.run.sweep_grid import SweepSpec, check_existing, committed_finished, grid
 
 
 def load_spec_file(path: str) -> dict[str, Any]:
@@ -172,6 +172,7 @@ def _run(args: argparse.Namespace) -> int:
         trials = grid(spec)
         for name, cfg in trials:
             check_existing(name, cfg)
+            committed_finished(name, cfg, spec.committed)  # a committed copy with other settings stops it here
         # Every env/algorithm pair that cannot work stops the sweep here, before Ray starts or a trial runs.
         pairs = {(c.env_id, c.effective_heuristics, c.algo) for _, c in trials}
         for env_id, hset, algo in sorted(pairs):
@@ -193,6 +194,8 @@ def _run(args: argparse.Namespace) -> int:
     for name in sorted(results):
         r = results[name]
         extra = " (skipped: already finished)" if r.get("skipped") else (" " + r["note"] if r.get("note") else "")
+        if r.get("committed"):
+            extra = f" (skipped: finished in {r['committed']})"
         print(f"{name:60s} {r['status']}{extra} {r.get('error', '')}")
     finished = sum(r["status"] == "finished" for r in results.values())
     tail = f": {', '.join(failed)}" if failed else ""

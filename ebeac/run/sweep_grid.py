@@ -37,6 +37,10 @@ class SweepSpec:
     """Where the trial run directories go."""
     cpus_per_trial: float = 1.0
     """Ray CPUs reserved by one trial (also its torch thread count, rounded down, at least 1)."""
+    committed: str | None = None
+    """A folder of trials' metrics kept in git (``ebeac-report --save-trials``): a trial found there finished, with
+    the grid's settings, is skipped, so a sweep run again on a fresh clone (``sweep_dir`` gone) runs only what is left.
+    """
 
 
 def expand_heuristics(sets: list[str]) -> list[str]:
@@ -133,6 +137,33 @@ def check_existing(name: str, cfg: TrainConfig) -> str:
             f"give total_steps={before} or another --sweep-dir"
         )
     return "longer" if asked > before else "same"
+
+
+def committed_finished(name: str, cfg: TrainConfig, folder: str | Path | None) -> bool:
+    """Whether ``folder/name`` holds trial ``name`` finished with the grid's settings (``cfg``). ``ValueError`` if it
+    was run with other settings, or to more steps than the grid asks: a committed trial is never silently replaced.
+    A copy that is unfinished (saved at a session's end), or finished at fewer steps, is not done: the trial runs."""
+    if folder is None:
+        return False
+    saved = Path(folder) / name
+    if trial_status(saved) != "finished":
+        return False
+    try:
+        old = TrainConfig.from_dict(json.loads((saved / "config.json").read_text()))
+        diffs = config_differences(old.to_dict(), cfg.to_dict(), _MAY_DIFFER)
+    except (OSError, ValueError, TypeError) as exc:
+        raise ValueError(f"committed trial {saved}: unreadable config.json ({exc}); restore it from git") from None
+    if diffs:
+        raise ValueError(
+            f"committed trial {saved} was run with other settings: {describe_differences(diffs, 'sweep')}; give the "
+            f"trial's settings, or another committed folder"
+        )
+    if old.total_steps > cfg.total_steps:
+        raise ValueError(
+            f"committed trial {saved} has total_steps={old.total_steps}, the sweep asks {cfg.total_steps}; "
+            f"give total_steps={old.total_steps}"
+        )
+    return old.total_steps == cfg.total_steps
 
 
 def _progress(run_dir: Path) -> int:

@@ -470,6 +470,14 @@ def test_report_skips_unfinished_runs_unless_asked(tmp_path, capsys):
         assert [r["seeds"] for r in csv.DictReader(f)] == ["3"]
     assert report_main([str(tmp_path / "sac-s2"), "--out", str(out)]) == 2
     assert "every run found is unfinished" in capsys.readouterr().err
+    # At a session's end: keep every trial's metrics, finished or not, and write no table or figure.
+    kept = tmp_path / "kept"
+    assert report_main([str(tmp_path), "--out", str(kept), "--trials-only", "--include-unfinished"]) == 0
+    assert sorted(p.name for p in kept.iterdir()) == ["trials"]
+    assert sorted(p.name for p in (kept / "trials").iterdir()) == ["sac-s0", "sac-s1", "sac-s2"]
+    assert (kept / "trials" / "sac-s2" / "metrics.csv").read_bytes() == (
+        tmp_path / "sac-s2" / "metrics.csv"
+    ).read_bytes()
 
 
 def test_report_on_nothing_exits_2(tmp_path, capsys):

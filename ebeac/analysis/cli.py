@@ -78,6 +78,12 @@ def _main(argv, prog: str, action, configure=None) -> int:
         help="also use runs whose metrics stop short of their total_steps (in progress or killed); by default they "
         "are skipped, so that every figure compares whole runs",
     )
+    parser.add_argument(
+        "--trials-only",
+        action="store_true",
+        help="only copy the runs' metrics to OUT/trials (as --save-trials), writing no table or figure: how a session "
+        "keeps its trials, finished or not, before the analysis is due",
+    )
     args = parser.parse_args(argv)
     try:
         groups = _load(args.runs, args.include_unfinished, prog)
@@ -86,9 +92,10 @@ def _main(argv, prog: str, action, configure=None) -> int:
         return 2
     output._written = written = []
     try:
-        if args.save_trials:
+        if args.save_trials or args.trials_only:
             save_trials(groups, Path(args.out) / "trials")
-        action(groups, Path(args.out), args)
+        if not args.trials_only:
+            action(groups, Path(args.out), args)
     finally:
         output._written = None
     for path in written:

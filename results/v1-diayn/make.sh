@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Remake results/v1-diayn (issue 20 part 2, docs/plans/v1-diayn.md): the DIAYN trials, against part 1's SAC and
 # EBE-AC(0.1) trials cut at 100k steps:  bash results/v1-diayn/make.sh   (after results/v1-main/make.sh)
+# --save: only copy the trials' metrics (at a session's end).
 set -euo pipefail
 out=results/v1-diayn
 main=results/v1-main/trials
 if [ -d runs/sweeps/v1-diayn ]; then
-    ebeac-report runs/sweeps/v1-diayn --out "$out" --save-trials --include-unfinished --diayn-lambda 0.1 > /dev/null
+    ebeac-report runs/sweeps/v1-diayn --out "$out" --trials-only --include-unfinished > /dev/null
 fi
+[ "${1:-}" = --save ] && exit 0   # at a session's end: keep the trials, and analyse nothing before the plan says
 ebeac-report "$out/trials" --out "$out" --diayn-lambda 0.1
 C="EBE-AC(0.2)+DIAYN[λ=0.1] with distance,alignment,grasp"
 E="EBE-AC(0.1) with distance,alignment,grasp"

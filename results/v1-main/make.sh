@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Remake results/v1-main (issue 20 part 1, docs/plans/v1-main.md) from the sweeps (runs/ kept locally) or, without
-# them, from the committed trials:  bash results/v1-main/make.sh
+# them, from the committed trials:  bash results/v1-main/make.sh   (--save: only copy the trials' metrics)
 set -euo pipefail
 out=results/v1-main
-if [ -d runs/sweeps/v1-main ]; then
-    ebeac-report runs/sweeps/v1-main $(ls -d runs/sweeps/v1-main-crossq 2>/dev/null) --out "$out" --save-trials \
-        --include-unfinished > /dev/null   # copies every trial's metrics, finished or not
+if [ -d runs/sweeps/v1-main ]; then   # copy every trial's metrics here, finished or not
+    ebeac-report runs/sweeps/v1-main $(ls -d runs/sweeps/v1-main-crossq 2>/dev/null) --out "$out" --trials-only \
+        --include-unfinished > /dev/null
 fi
+[ "${1:-}" = --save ] && exit 0   # at a session's end: keep the trials, and analyse nothing before the plan says
 ebeac-report "$out/trials" --out "$out"
 ebeac-plot   "$out/trials" --out "$out"
 E="EBE-AC(0.1) with distance,alignment,grasp"

@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Remake results/v1-reuse (issue 20 part 3, docs/plans/v1-reuse.md) from the sweeps (runs/ kept locally) or, without
-# them, from the committed trials:  bash results/v1-reuse/make.sh
+# them, from the committed trials:  bash results/v1-reuse/make.sh   (--save: only copy the trials' metrics)
 set -euo pipefail
 D="distance,alignment,grasp"
 for task in pickandplace offcentre; do
     out=results/v1-reuse/$task
     if [ -d runs/sweeps/v1-reuse-$task ]; then
-        ebeac-report runs/sweeps/v1-reuse-$task --out "$out" --save-trials --include-unfinished > /dev/null
+        ebeac-report runs/sweeps/v1-reuse-$task --out "$out" --trials-only --include-unfinished > /dev/null
     fi
+    [ "${1:-}" = --save ] && continue   # at a session's end: keep the trials, and analyse nothing before the plan says
     ebeac-report "$out/trials" --out "$out"
     ebeac-plot   "$out/trials" --out "$out"
     python -m ebeac.analysis.endpoints "$out/trials" --out "$out/primary.md" \
@@ -20,6 +21,7 @@ for task in pickandplace offcentre; do
     fi
     python -m ebeac.analysis.endpoints "$out/trials" --out "$out/secondary.md" "${args[@]}"
 done
+[ "${1:-}" = --save ] && exit 0
 python -m ebeac.analysis.endpoints results/v1-reuse/*/trials --holm --out results/v1-reuse/primary-holm.md \
     --compare "EBE-AC(0.1) with $D on PickAndPlace-v4" "SAC on PickAndPlace-v4" mean_success \
     --compare "EBE-AC(0.1) with $D on OffCentreLift-v1" "SAC on OffCentreLift-v1" mean_success

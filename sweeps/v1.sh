@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Issue 20's sweeps, in their plans' order, for a session that may be the first on a new machine (runs/ gone):
+#   bash sweeps/v1.sh run    # in the background at session start: each sweep skips the trials committed finished
+#                            # (committed: in its file), resumes its own unfinished ones, and starts the next sweep
+#                            # only when it has finished; a failed trial stops the chain
+#   bash sweeps/v1.sh save   # before the session ends: copy every trial's metrics, finished or not, into the
+#                            # committed folders (results/v1-*/.../trials) to commit; analyses nothing
+set -euo pipefail
+cd "$(dirname "$0")/.."
+case "${1:-}" in
+    run)
+        for sweep in v1-main v1-main-crossq v1-diayn v1-reuse-offcentre v1-reuse-pickandplace; do
+            nice -n 19 ebeac-sweep "sweeps/$sweep.yaml"
+        done ;;
+    save)
+        for part in v1-main v1-diayn v1-reuse; do
+            bash "results/$part/make.sh" --save
+        done ;;
+    *)
+        echo "usage: bash sweeps/v1.sh run|save" >&2
+        exit 2 ;;
+esac

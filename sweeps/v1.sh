@@ -5,18 +5,25 @@
 #                            # only when it has finished; a failed trial stops the chain
 #   bash sweeps/v1.sh save   # before the session ends: copy every trial's metrics, finished or not, into the
 #                            # committed folders (results/v1-*/.../trials) to commit; analyses nothing
+#   bash sweeps/v1.sh status # each sweep's trials: finished (here or committed), partial, new; runs nothing
 set -euo pipefail
 cd "$(dirname "$0")/.."
+sweeps=(v1-main v1-main-crossq v1-diayn v1-reuse-offcentre v1-reuse-pickandplace)
 case "${1:-}" in
     run)
-        for sweep in v1-main v1-main-crossq v1-diayn v1-reuse-offcentre v1-reuse-pickandplace; do
+        for sweep in "${sweeps[@]}"; do
             nice -n 19 ebeac-sweep "sweeps/$sweep.yaml"
+        done ;;
+    status)
+        for sweep in "${sweeps[@]}"; do
+            echo "== $sweep"
+            ebeac-sweep "sweeps/$sweep.yaml" --dry-run 2> /dev/null
         done ;;
     save)
         for part in v1-main v1-diayn v1-reuse; do
             bash "results/$part/make.sh" --save
         done ;;
     *)
-        echo "usage: bash sweeps/v1.sh run|save" >&2
+        echo "usage: bash sweeps/v1.sh run|save|status" >&2
         exit 2 ;;
 esac

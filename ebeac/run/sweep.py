@@ -36,7 +36,15 @@ from typing import Any
 from ebeac import checkpoint, files
 from ebeac.config import TrainConfig
 from ebeac.errors import CheckpointError
-from ebeac.run.sweep_grid import STATUS_FILE, SweepSpec, check_existing, committed_finished, grid, trial_status
+from ebeac.run.sweep_grid import (
+    STATUS_FILE,
+    SweepSpec,
+    check_existing,
+    committed_finished,
+    grid,
+    progress,
+    trial_status,
+)
 
 log = logging.getLogger("ebeac.sweep")
 
@@ -178,6 +186,8 @@ def run_sweep(
         results[name] = {"status": trial_status(Path(cfg.run_dir))}
         if existing[name] == "longer":
             results[name]["note"] = f"(runs on to total_steps={cfg.total_steps})"
+        elif done := progress(Path(cfg.run_dir)):
+            results[name]["note"] = f"(evaluated at {done} of {cfg.total_steps} env steps)"
     if dry_run or not todo:
         return results
     sweep_dir.mkdir(parents=True, exist_ok=True)

@@ -130,7 +130,7 @@ def check_existing(name: str, cfg: TrainConfig) -> str:
             f"trial {name} was run with other settings: {describe_differences(diffs, 'sweep')}; give the trial's "
             f"settings or another --sweep-dir"
         )
-    done, before, asked = _progress(Path(cfg.run_dir)), old.total_steps, cfg.total_steps
+    done, before, asked = progress(Path(cfg.run_dir)), old.total_steps, cfg.total_steps
     if asked < before and (trial_status(Path(cfg.run_dir)) == "finished" or done > asked):
         raise ValueError(
             f"trial {name} has total_steps={before} (run to {done}), the sweep asks {asked}; "
@@ -166,7 +166,7 @@ def committed_finished(name: str, cfg: TrainConfig, folder: str | Path | None) -
     return old.total_steps == cfg.total_steps
 
 
-def _progress(run_dir: Path) -> int:
+def progress(run_dir: Path) -> int:
     """The env step of a trial's last metrics row (0 without one)."""
     try:
         return max(
@@ -198,7 +198,7 @@ def trial_status(run_dir: Path) -> str:
             except (OSError, ValueError, KeyError, TypeError):
                 total = None
             short = isinstance(done, int | float) and isinstance(total, int) and done < total
-            if short and _progress(run_dir) < total:  # continued to a larger total and not there (yet)
+            if short and progress(run_dir) < total:  # continued to a larger total and not there (yet)
                 state = None
         if state is not None:
             return state

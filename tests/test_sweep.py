@@ -48,6 +48,24 @@ def _statuses(sweep_dir):
 
 
 @pytest.mark.slow
+def test_max_trials_runs_only_the_first_unfinished_trials(tmp_path, capsys):
+    """--max-trials N runs the first N unfinished trials in seed-major order (as many as can finish before a session
+    ends) and leaves the others untouched; N < 1 is refused with one line."""
+    sweep_dir = tmp_path / "s"
+    assert sweep_main([*_args(sweep_dir, algos="sac", seeds="0,1,2"), "--max-trials", "0", "--dry-run"]) == 2
+    assert "--max-trials must be >= 1, got 0" in capsys.readouterr().err.strip()
+    assert sweep_main([*_args(sweep_dir, algos="sac", seeds="0,1,2"), "--max-trials", "2", "--dry-run"]) == 0
+    lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines() if line.startswith("sac-")}
+    assert ["not run" in lines[f"sac-s{k}"] for k in range(3)] == [False, False, True]
+    assert sweep_main([*_args(sweep_dir, algos="sac", seeds="0,1"), "--max-trials", "1"]) == 0
+    assert _statuses(sweep_dir) == {"sac-s0": "finished"}
+    assert "(not run: --max-trials 1)" in capsys.readouterr().out
+    assert sweep_main([*_args(sweep_dir, algos="sac", seeds="0,1"), "--max-trials", "1", "--dry-run"]) == 0
+    out = capsys.readouterr().out  # the next call takes the next unfinished trial
+    assert "already finished" in out.split("sac-s0")[1].splitlines()[0] and "not run" not in out
+
+
+@pytest.mark.slow
 def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
     sweep_dir = tmp_path / "sweep"
     args = _args(sweep_dir)

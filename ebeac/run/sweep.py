@@ -163,9 +163,14 @@ def _is_loopback_address(address: str) -> bool:
 
 
 def run_sweep(
-    spec: SweepSpec, address: str | None = None, dry_run: bool = False, results: dict[str, dict] | None = None
+    spec: SweepSpec,
+    address: str | None = None,
+    dry_run: bool = False,
+    results: dict[str, dict] | None = None,
+    max_trials: int | None = None,
 ) -> dict[str, dict]:
-    """Run every unfinished trial of ``spec`` on Ray; returns ``{trial: status record}`` (also filled into
+    """Run every unfinished trial of ``spec`` on Ray (or the first ``max_trials`` of them, in the grid's seed-major
+    order; the others are left as they are, noted "not run"); returns ``{trial: status record}`` (also filled into
     ``results`` as trials end, so a caller still has them when an interrupt propagates)."""
     trials = grid(spec)
     existing = {name: check_existing(name, cfg) for name, cfg in trials}  # ValueError before anything runs
@@ -188,6 +193,10 @@ def run_sweep(
             results[name]["note"] = f"(runs on to total_steps={cfg.total_steps})"
         elif done := progress(Path(cfg.run_dir)):
             results[name]["note"] = f"(evaluated at {done} of {cfg.total_steps} env steps)"
+    if max_trials is not None:
+        for name, _ in todo[max_trials:]:
+            results[name]["note"] = (results[name].get("note", "") + f" (not run: --max-trials {max_trials})").strip()
+        todo = todo[:max_trials]
     if dry_run or not todo:
         return results
     sweep_dir.mkdir(parents=True, exist_ok=True)

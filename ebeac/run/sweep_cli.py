@@ -145,6 +145,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--cpus-per-trial", type=float, help="Ray CPUs per trial (default 1)")
     parser.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
     parser.add_argument("--dry-run", action="store_true", help="list the trials and their status, run nothing")
+    parser.add_argument(
+        "--max-trials",
+        type=int,
+        metavar="N",
+        help="run only the first N unfinished trials (seed-major order), e.g. as many as can finish before a deadline",
+    )
     return parser
 
 
@@ -177,12 +183,14 @@ def _run(args: argparse.Namespace) -> int:
         pairs = {(c.env_id, c.effective_heuristics, c.algo) for _, c in trials}
         for env_id, hset, algo in sorted(pairs):
             check_env_pair(env_id, hset, algo, registry.get(algo).needs_z)
+        if args.max_trials is not None and args.max_trials < 1:
+            raise ValueError(f"--max-trials must be >= 1, got {args.max_trials}")
     except (ValueError, OSError) as exc:
         print(f"ebeac-sweep: error: {exc}", file=sys.stderr)
         return 2
     results: dict[str, dict] = {}
     try:
-        results = run_sweep(spec, address=args.address, dry_run=args.dry_run, results=results)
+        results = run_sweep(spec, args.address, args.dry_run, results, args.max_trials)
     except KeyboardInterrupt as exc:
         for name in sorted(results):
             record = results[name]

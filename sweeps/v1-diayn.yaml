@@ -1,6 +1,7 @@
 # Issue 20 part 2, pre-registered in docs/plans/v1-diayn.md: DIAYN and EBE-AC(0.2)+DIAYN at lambda = 0.1 on
 # PickAndLift-v1, seeds 0-4, 100k steps (the compute does not allow 300k: see the plan).
-# Run:  nice -n 19 ebeac-sweep sweeps/v1-diayn.yaml       (after v1-main and v1-main-crossq; rerun to resume)
+# Run:  nice -n 19 ebeac-sweep sweeps/v1-diayn.yaml       (after v1-main and v1-main-crossq, or on a core they
+#       leave idle at a session's end: the plan's addenda; rerun to resume)
 # Then: bash results/v1-diayn/make.sh
 algos: [diayn, "ebeac-diayn:0.2"]
 heuristics: ["distance,alignment,grasp"]

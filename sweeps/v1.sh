@@ -8,7 +8,7 @@
 #   bash sweeps/v1.sh status # each sweep's trials: finished (here or committed), partial, new; runs nothing
 set -euo pipefail
 cd "$(dirname "$0")/.."
-sweeps=(v1-main v1-main-crossq v1-diayn v1-reuse-offcentre v1-reuse-pickandplace)
+sweeps=(v1-main v1-main-crossq v1-diayn v1-reuse-pickandplace v1-reuse-offcentre)
 case "${1:-}" in
     run)
         for sweep in "${sweeps[@]}"; do
@@ -17,12 +17,17 @@ case "${1:-}" in
     status)
         for sweep in "${sweeps[@]}"; do
             echo "== $sweep"
-            ebeac-sweep "sweeps/$sweep.yaml" --dry-run 2> /dev/null
+            ebeac-sweep "sweeps/$sweep.yaml" --dry-run 2> >(grep -v " INFO " >&2) || echo "(ebeac-sweep exit $?)"
         done ;;
-    save)
+    save)   # every part, even if one fails; then the exit status says whether all did
+        failed=()
         for part in v1-main v1-diayn v1-reuse; do
-            bash "results/$part/make.sh" --save
-        done ;;
+            bash "results/$part/make.sh" --save || failed+=("$part")
+        done
+        if [ ${#failed[@]} -gt 0 ]; then
+            echo "v1.sh save: failed for ${failed[*]}" >&2
+            exit 1
+        fi ;;
     *)
         echo "usage: bash sweeps/v1.sh run|save|status" >&2
         exit 2 ;;

@@ -201,8 +201,9 @@ def test_a_fresh_clone_skips_the_trials_committed_finished_and_runs_the_rest(tmp
 
     assert run() == 0
     out = capsys.readouterr().out
-    assert "sac-s0" in out and f"(skipped: finished in {kept / 'sac-s0'})" in out
-    assert "sac-s1" in out.split(f"{kept / 'sac-s0'}")[1] and "new" in out and "1 of 2 trials finished" in out
+    lines = {line.split()[0]: line for line in out.splitlines() if line.startswith("sac-")}
+    assert lines["sac-s0"].endswith(f"finished (skipped: finished in {kept / 'sac-s0'}) ")
+    assert lines["sac-s1"].split()[1:] == ["new"] and "1 of 2 trials finished" in out
     # Not a dry run: with every trial committed finished, nothing runs (no Ray) and nothing is written.
     assert sweep_main([str(tmp_path / "sweep.yaml"), *_sweep_args(fresh)]) == 0
     assert "1 of 1 trials finished" in capsys.readouterr().out and not fresh.exists()
@@ -214,9 +215,25 @@ def test_a_fresh_clone_skips_the_trials_committed_finished_and_runs_the_rest(tmp
     assert "has total_steps=120, the sweep asks 60" in _error_line(capsys)
     assert run("--set", "total_steps=240") == 0  # a longer budget: the copy has no checkpoint, so the trial runs
     assert "0 of 2 trials finished" in capsys.readouterr().out
+    assert not fresh.exists()  # dry runs write nothing
+    # A machine that kept a stale, unfinished copy of a trial finished since: the committed copy wins, and saving the
+    # machine's trials does not replace it.
+    stale = dict(cfg, run_dir=str(fresh / "sac-s0"), total_steps=60)
+    assert sweep.run_trial(stale, 1)["status"] == "finished"
+    config = fresh / "sac-s0" / "config.json"
+    config.write_text(json.dumps(dict(json.loads(config.read_text()), total_steps=120)))  # 60 of 120 steps done
+    assert sweep_grid.trial_status(fresh / "sac-s0") == "partial"
+    assert run() == 0 and f"(skipped: finished in {kept / 'sac-s0'})" in capsys.readouterr().out
+    before = {f.name: f.read_bytes() for f in (kept / "sac-s0").iterdir()}
+    assert report_main([str(fresh), "--out", str(tmp_path / "results"), "--trials-only", "--include-unfinished"]) == 0
+    assert f"kept {kept / 'sac-s0'}: it is finished, and {fresh / 'sac-s0'} is not" in capsys.readouterr().err
+    assert {f.name: f.read_bytes() for f in (kept / "sac-s0").iterdir()} == before
+    saved = (kept / "sac-s0" / "config.json").read_text()
+    (kept / "sac-s0" / "config.json").write_text("{")
+    assert run() == 2 and "unreadable config.json" in _error_line(capsys)
+    (kept / "sac-s0" / "config.json").write_text(saved)
     (kept / "sac-s0" / "trial.json").write_text(json.dumps({"status": "running"}))  # saved at a session's end
     assert run() == 0 and "0 of 2 trials finished" in capsys.readouterr().out
-    assert not fresh.exists()  # dry runs write nothing
 
 
 def test_a_sweep_keeps_checkpoints_it_cannot_read(tmp_path, monkeypatch):
@@ -259,6 +276,7 @@ def test_a_sweep_keeps_checkpoints_it_cannot_read(tmp_path, monkeypatch):
         ([], "algos: sac\nepsilons: 0.3\nheuristics: distance,grasp\n", None),
         ([], "algos: [sac]\nheuristics: {a: 1}\n", "heuristics must be a list of strs"),
         ([], "algos: [ebeac]\nepsilons: 1\n", None),
+        ([], "algos: [sac]\ncommitted: [results/a, results/b]\n", "committed must be a folder path (a string)"),
     ],
 )
 def test_bad_sweep_specs_exit_2_with_one_line(tmp_path, capsys, argv, text, needle):

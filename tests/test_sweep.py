@@ -53,7 +53,8 @@ def test_max_trials_runs_only_the_first_unfinished_trials(tmp_path, capsys):
     ends) and leaves the others untouched; N < 1 is refused with one line."""
     sweep_dir = tmp_path / "s"
     assert sweep_main([*_args(sweep_dir, algos="sac", seeds="0,1,2"), "--max-trials", "0", "--dry-run"]) == 2
-    assert "--max-trials must be >= 1, got 0" in capsys.readouterr().err.strip()
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--max-trials must be >= 1, got 0" in err
     assert sweep_main([*_args(sweep_dir, algos="sac", seeds="0,1,2"), "--max-trials", "2", "--dry-run"]) == 0
     lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines() if line.startswith("sac-")}
     assert ["not run" in lines[f"sac-s{k}"] for k in range(3)] == [False, False, True]

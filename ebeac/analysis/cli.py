@@ -81,8 +81,8 @@ def _main(argv, prog: str, action, configure=None) -> int:
     parser.add_argument(
         "--trials-only",
         action="store_true",
-        help="only copy the runs' metrics to OUT/trials (as --save-trials), writing no table or figure: how a session "
-        "keeps its trials, finished or not, before the analysis is due",
+        help="only copy the runs' metrics to OUT/trials (as --save-trials), writing no table or figure: with "
+        "--include-unfinished, how a session keeps its trials, finished or not, before the analysis is due",
     )
     args = parser.parse_args(argv)
     try:
@@ -104,11 +104,16 @@ def _main(argv, prog: str, action, configure=None) -> int:
 
 
 def save_trials(groups, folder: Path) -> None:
-    """Copy every run's small metric files to ``folder/<run name>``, each written whole (:func:`replace_atomically`)."""
+    """Copy every run's small metric files to ``folder/<run name>``, each written whole (:func:`replace_atomically`).
+    A copy there that is finished is never replaced by an unfinished run (a machine's stale ``runs/``): that run is
+    left out, with a line on stderr."""
     for runs in groups.values():
         for run in runs:
             src, dst = Path(run.dir), folder / Path(run.dir).name
             if src.resolve() == dst.resolve():
+                continue
+            if not finished(run) and _finished_copy(dst):
+                print(f"kept {dst}: it is finished, and {src} is not", file=sys.stderr)
                 continue
             for name in ("config.json", "metrics.csv", "trial.json", MACHINES_FILE):
                 if (src / name).is_file():
@@ -118,6 +123,13 @@ def save_trials(groups, folder: Path) -> None:
                 steps, returns = run.train
                 rows = ((int(s), f"{r:.6g}") for s, r in zip(steps, returns, strict=True))
                 write_csv(dst / EPISODES_FILE, ["env_steps", "return"], rows)
+
+
+def _finished_copy(run_dir: Path) -> bool:
+    try:
+        return finished(load_run(run_dir))
+    except (OSError, ValueError, KeyError):
+        return False
 
 
 def plot_main(argv: list[str] | None = None) -> int:

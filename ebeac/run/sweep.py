@@ -176,16 +176,21 @@ def run_sweep(
     existing = {name: check_existing(name, cfg) for name, cfg in trials}  # ValueError before anything runs
     sweep_dir = Path(spec.sweep_dir)
     results = {} if results is None else results
-    for name, cfg in trials:  # finished in the committed folder (and not here): skipped, the copy named
-        if existing[name] == "none" and committed_finished(name, cfg, spec.committed):
-            results[name] = {"status": "finished", "skipped": True, "committed": str(Path(spec.committed) / name)}
+    # Finished in the committed folder: skipped, even where this machine holds an older, unfinished copy.
+    committed = {n for n, c in trials if committed_finished(n, c, spec.committed)}
+    if spec.committed and not Path(spec.committed).is_dir():
+        log.info("committed folder %s does not exist (yet): no trial is skipped for it", spec.committed)
     todo = [
         (n, c)
         for n, c in trials
-        if n not in results and (trial_status(Path(c.run_dir)) != "finished" or existing[n] == "longer")
+        if n not in committed and (trial_status(Path(c.run_dir)) != "finished" or existing[n] == "longer")
     ]
-    skipped = {n for n, _ in trials} - {n for n, _ in todo} - set(results)
-    results.update({n: {"status": "finished", "skipped": True} for n in skipped})
+    todo_names = {n for n, _ in todo}
+    for name, _ in trials:
+        if name in committed:
+            results[name] = {"status": "finished", "skipped": True, "committed": str(Path(spec.committed) / name)}
+        elif name not in todo_names:
+            results[name] = {"status": "finished", "skipped": True}
     log.info("sweep %s: %d trials, %d finished, %d to run", sweep_dir, len(trials), len(results), len(todo))
     for name, cfg in todo:
         results[name] = {"status": trial_status(Path(cfg.run_dir))}
@@ -196,6 +201,7 @@ def run_sweep(
     if max_trials is not None:
         for name, _ in todo[max_trials:]:
             results[name]["note"] = (results[name].get("note", "") + f" (not run: --max-trials {max_trials})").strip()
+            results[name]["not_run"] = True
         todo = todo[:max_trials]
     if dry_run or not todo:
         return results

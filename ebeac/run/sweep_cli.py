@@ -110,6 +110,10 @@ def build_spec(args: argparse.Namespace) -> SweepSpec:
     data.setdefault("algos", ["sac", "ebeac"])
     data.setdefault("heuristics", ["distance,alignment,grasp"])
     data.setdefault("seeds", [0, 1, 2])
+    if data.get("committed") is not None and not isinstance(data["committed"], str):
+        raise ValueError(
+            f"committed must be a folder path (a string), e.g. results/v1-main/trials; got {data['committed']!r}"
+        )
     if float(data.get("cpus_per_trial", 1.0)) <= 0:
         raise ValueError(f"cpus_per_trial must be > 0, got {data['cpus_per_trial']}")
     return SweepSpec(**data)
@@ -198,7 +202,7 @@ def _run(args: argparse.Namespace) -> int:
                 print(f"ebeac-sweep: trial {name} interrupted at env_steps={record['env_steps']}", file=sys.stderr)
         print("ebeac-sweep: interrupted; run the same command again to resume", file=sys.stderr)
         return 128 + int(getattr(exc, "signum", _RECEIVED[-1] if _RECEIVED else signal.SIGINT))
-    failed = sorted(n for n, r in results.items() if r["status"] == "failed")
+    failed = sorted(n for n, r in results.items() if r["status"] == "failed" and not r.get("not_run"))
     for name in sorted(results):
         r = results[name]
         extra = " (skipped: already finished)" if r.get("skipped") else (" " + r["note"] if r.get("note") else "")

@@ -5,7 +5,7 @@
 set -euo pipefail
 out=results/v1-diayn
 main=results/v1-main/trials
-if [ -d runs/sweeps/v1-diayn ]; then
+if compgen -G "runs/sweeps/v1-diayn/*/metrics.csv" > /dev/null; then   # a run there yet (from its first evaluation)
     ebeac-report runs/sweeps/v1-diayn --out "$out" --trials-only --include-unfinished > /dev/null
 fi
 [ "${1:-}" = --save ] && exit 0   # at a session's end: keep the trials, and analyse nothing before the plan says

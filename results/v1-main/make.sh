@@ -3,9 +3,12 @@
 # them, from the committed trials:  bash results/v1-main/make.sh   (--save: only copy the trials' metrics)
 set -euo pipefail
 out=results/v1-main
-if [ -d runs/sweeps/v1-main ]; then   # copy every trial's metrics here, finished or not
-    ebeac-report runs/sweeps/v1-main $(ls -d runs/sweeps/v1-main-crossq 2>/dev/null) --out "$out" --trials-only \
-        --include-unfinished > /dev/null
+sweeps=()   # this machine's sweep folders that hold a run yet (metrics.csv comes with the first evaluation)
+for d in runs/sweeps/v1-main runs/sweeps/v1-main-crossq; do
+    compgen -G "$d/*/metrics.csv" > /dev/null && sweeps+=("$d")
+done
+if [ ${#sweeps[@]} -gt 0 ]; then   # copy every trial's metrics here, finished or not
+    ebeac-report "${sweeps[@]}" --out "$out" --trials-only --include-unfinished > /dev/null
 fi
 [ "${1:-}" = --save ] && exit 0   # at a session's end: keep the trials, and analyse nothing before the plan says
 ebeac-report "$out/trials" --out "$out"

@@ -5,7 +5,7 @@ set -euo pipefail
 D="distance,alignment,grasp"
 for task in pickandplace offcentre; do
     out=results/v1-reuse/$task
-    if [ -d runs/sweeps/v1-reuse-$task ]; then
+    if compgen -G "runs/sweeps/v1-reuse-$task/*/metrics.csv" > /dev/null; then   # a run there yet
         ebeac-report runs/sweeps/v1-reuse-$task --out "$out" --trials-only --include-unfinished > /dev/null
     fi
     [ "${1:-}" = --save ] && continue   # at a session's end: keep the trials, and analyse nothing before the plan says

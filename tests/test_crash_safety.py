@@ -125,7 +125,9 @@ def test_resume_refuses_an_edited_config_and_rebuilds_a_lost_one(fake_heuristics
     assert "not a run directory" in _error_line(capsys)
 
 
-def test_a_run_directory_in_use_is_refused_and_default_names_never_collide(fake_heuristics, tmp_path, capsys):
+def test_a_run_directory_in_use_is_refused_and_default_names_never_collide(
+    fake_heuristics, tmp_path, capsys, monkeypatch
+):
     lock = rundir.RunDirLock(tmp_path / "busy")
     try:
         rc, _ = _train(tmp_path, "busy", "--total-steps", "60")
@@ -135,10 +137,18 @@ def test_a_run_directory_in_use_is_refused_and_default_names_never_collide(fake_
     assert _train(tmp_path, "busy", "--total-steps", "60")[0] == 0  # released: free again
     os.chdir(tmp_path)
     config = dict(algo="sac", env_id="ebeac_test/Count-v0", total_steps=60, progress=False, tensorboard=False)
+    import datetime as dt
+
+    class Frozen(dt.datetime):  # both trainers start in the same second, however loaded the machine is
+        @classmethod
+        def now(cls, tz=None):
+            return cls(2026, 12, 21, 12, 0, 0)
+
+    monkeypatch.setattr(rundir, "datetime", Frozen)
     first = Trainer(TrainConfig(**config))
     second = Trainer(TrainConfig(**config))  # the same second: a "-2" folder, not the first one's
     try:
-        assert first.run_dir != second.run_dir and second.run_dir.name.startswith(first.run_dir.name)
+        assert first.run_dir.name.endswith("-20261221-120000") and second.run_dir.name == f"{first.run_dir.name}-2"
     finally:
         first.close()
         second.close()

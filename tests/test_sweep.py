@@ -64,6 +64,13 @@ def test_max_trials_runs_only_the_first_unfinished_trials(tmp_path, capsys):
     assert sweep_main([*_args(sweep_dir, algos="sac", seeds="0,1"), "--max-trials", "1", "--dry-run"]) == 0
     out = capsys.readouterr().out  # the next call takes the next unfinished trial
     assert "already finished" in out.split("sac-s0")[1].splitlines()[0] and "not run" not in out
+    # A trial left out by the cap is not run, so its recorded failure does not fail this call.
+    (sweep_dir / "sac-s2").mkdir()
+    (sweep_dir / "sac-s2" / "trial.json").write_text(json.dumps({"status": "failed", "error": "earlier"}))
+    assert sweep_main([*_args(sweep_dir, algos="sac", seeds="0,1,2"), "--max-trials", "1", "--dry-run"]) == 0
+    assert "; 0 failed" in capsys.readouterr().out
+    assert sweep_main([*_args(sweep_dir, algos="sac", seeds="0,1,2"), "--dry-run"]) == 1
+    assert "1 failed: sac-s2" in capsys.readouterr().out
 
 
 @pytest.mark.slow
@@ -494,9 +501,16 @@ def test_report_skips_unfinished_runs_unless_asked(tmp_path, capsys):
     assert report_main([str(tmp_path), "--out", str(kept), "--trials-only", "--include-unfinished"]) == 0
     assert sorted(p.name for p in kept.iterdir()) == ["trials"]
     assert sorted(p.name for p in (kept / "trials").iterdir()) == ["sac-s0", "sac-s1", "sac-s2"]
-    assert (kept / "trials" / "sac-s2" / "metrics.csv").read_bytes() == (
-        tmp_path / "sac-s2" / "metrics.csv"
-    ).read_bytes()
+    first_copy = (tmp_path / "sac-s2" / "metrics.csv").read_bytes()
+    assert (kept / "trials" / "sac-s2" / "metrics.csv").read_bytes() == first_copy
+    # A later session's copy of sac-s2 started again from step 0 and is not as far on: the copy kept is not replaced.
+    later = _fake_run(tmp_path / "later", "sac-s2", "sac", [-5.0, 10.0], [0.0, 0.1], [10, 20])  # to 2000 steps
+    (later / "config.json").write_text(json.dumps({"algo": "sac", "total_steps": 9000}))
+    capsys.readouterr()
+    assert report_main([str(later.parent), "--out", str(kept), "--trials-only", "--include-unfinished"]) == 0
+    err = capsys.readouterr().err
+    assert f"kept {kept / 'trials' / 'sac-s2'}: it is further on (3000 env steps) than {later} (2000)" in err
+    assert (kept / "trials" / "sac-s2" / "metrics.csv").read_bytes() == first_copy
 
 
 def test_report_on_nothing_exits_2(tmp_path, capsys):

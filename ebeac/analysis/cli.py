@@ -30,6 +30,8 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from ebeac.analysis import output
 from ebeac.analysis.ablation import write_ablation
 from ebeac.analysis.families import write_families
@@ -112,8 +114,9 @@ def save_trials(groups, folder: Path) -> None:
             src, dst = Path(run.dir), folder / Path(run.dir).name
             if src.resolve() == dst.resolve():
                 continue
-            if not finished(run) and _finished_copy(dst):
-                print(f"kept {dst}: it is finished, and {src} is not", file=sys.stderr)
+            kept = _kept_instead(run, dst)
+            if kept:
+                print(f"kept {dst}: {kept}", file=sys.stderr)
                 continue
             for name in ("config.json", "metrics.csv", "trial.json", MACHINES_FILE):
                 if (src / name).is_file():
@@ -125,11 +128,23 @@ def save_trials(groups, folder: Path) -> None:
                 write_csv(dst / EPISODES_FILE, ["env_steps", "return"], rows)
 
 
-def _finished_copy(run_dir: Path) -> bool:
+def _kept_instead(run, dst: Path) -> str:
+    """Why the copy at ``dst`` must not be replaced by ``run`` (it is finished and the run is not, or it is further
+    on), or '' if it may be."""
     try:
-        return finished(load_run(run_dir))
+        copy = load_run(dst)
     except (OSError, ValueError, KeyError):
-        return False
+        return ""  # nothing readable there
+
+    def last(r) -> float:
+        steps = r.metrics.get("env_steps")
+        return float(np.nanmax(steps)) if steps is not None and steps.size else 0.0
+
+    if finished(copy) and not finished(run):
+        return f"it is finished, and {run.dir} is not"
+    if last(copy) > last(run):
+        return f"it is further on ({last(copy):.0f} env steps) than {run.dir} ({last(run):.0f})"
+    return ""
 
 
 def plot_main(argv: list[str] | None = None) -> int:

@@ -191,7 +191,7 @@ def run_sweep(
             results[name] = {"status": "finished", "skipped": True, "committed": str(Path(spec.committed) / name)}
         elif name not in todo_names:
             results[name] = {"status": "finished", "skipped": True}
-    log.info("sweep %s: %d trials, %d finished, %d to run", sweep_dir, len(trials), len(results), len(todo))
+    finished_count = len(results)
     for name, cfg in todo:
         results[name] = {"status": trial_status(Path(cfg.run_dir))}
         if existing[name] == "longer":
@@ -203,6 +203,7 @@ def run_sweep(
             results[name]["note"] = (results[name].get("note", "") + f" (not run: --max-trials {max_trials})").strip()
             results[name]["not_run"] = True
         todo = todo[:max_trials]
+    log.info("sweep %s: %d trials, %d finished, %d to run", sweep_dir, len(trials), finished_count, len(todo))
     if dry_run or not todo:
         return results
     sweep_dir.mkdir(parents=True, exist_ok=True)

@@ -3,10 +3,12 @@
 # them, from the committed trials:  bash results/v1-reuse/make.sh   (--save: only copy the trials' metrics)
 set -euo pipefail
 D="distance,alignment,grasp"
+failed=0
 for task in pickandplace offcentre; do
     out=results/v1-reuse/$task
     if compgen -G "runs/sweeps/v1-reuse-$task/*/metrics.csv" > /dev/null; then   # a run there yet
-        ebeac-report runs/sweeps/v1-reuse-$task --out "$out" --trials-only --include-unfinished > /dev/null
+        ebeac-report runs/sweeps/v1-reuse-$task --out "$out" --trials-only --include-unfinished > /dev/null \
+            || failed=1   # the other task's trials are still saved; the script then fails
     fi
     [ "${1:-}" = --save ] && continue   # at a session's end: keep the trials, and analyse nothing before the plan says
     ebeac-report "$out/trials" --out "$out"
@@ -21,6 +23,7 @@ for task in pickandplace offcentre; do
     fi
     python -m ebeac.analysis.endpoints "$out/trials" --out "$out/secondary.md" "${args[@]}"
 done
+[ $failed = 0 ] || exit 1
 [ "${1:-}" = --save ] && exit 0
 python -m ebeac.analysis.endpoints results/v1-reuse/*/trials --holm --out results/v1-reuse/primary-holm.md \
     --compare "EBE-AC(0.1) with $D on PickAndPlace-v4" "SAC on PickAndPlace-v4" mean_success \

@@ -7,6 +7,7 @@ every benchmark's JSON and every run's ``machines.csv`` name it. Nothing here im
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import os
 import platform
@@ -38,11 +39,37 @@ def usable_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def bf16_matmul_hardware() -> bool:
-    """Whether ``torch.set_float32_matmul_precision("medium")`` changes CPU matmuls here (AVX512-BF16 or AMX)."""
+@functools.cache
+def medium_matmul_effect() -> float:
+    """How much ``torch.set_float32_matmul_precision("medium")`` changes a float32 linear layer here: the largest
+    change of its outputs against ``"highest"``, relative to their scale, on fixed inputs (64 × 256 by 256 × 256).
+
+    Measured, not read off the CPU flags, since the flags do not tell: an Intel Xeon with AMX gives about 1e-3 and more
+    (bfloat16 inputs), an AMD EPYC with AVX2 only gives 0 (the same kernel), and an AMD EPYC with AVX512-BF16 (seen
+    here: family 25, model 17) gives about 1e-6, a float32 kernel of another summation order, not bfloat16."""
     import torch
 
-    return bool(torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported())
+    g = torch.Generator().manual_seed(0)
+    x, w = torch.randn(64, 256, generator=g), torch.randn(256, 256, generator=g)
+    previous = torch.get_float32_matmul_precision()
+    try:
+        torch.set_float32_matmul_precision("highest")
+        exact = torch.nn.functional.linear(x, w)
+        torch.set_float32_matmul_precision("medium")
+        medium = torch.nn.functional.linear(x, w)
+    finally:
+        torch.set_float32_matmul_precision(previous)
+    return float((medium - exact).abs().max() / exact.abs().max())
+
+
+BF16_EFFECT = 1e-4
+"""A :func:`medium_matmul_effect` above this is bfloat16 rounding (2^-9 of the inputs); below it, float32's."""
+
+
+def bf16_matmul_hardware() -> bool:
+    """Whether ``torch.set_float32_matmul_precision("medium")`` makes CPU matmuls here use bfloat16 inputs (as AMX
+    does): :func:`medium_matmul_effect` above :data:`BF16_EFFECT`."""
+    return medium_matmul_effect() > BF16_EFFECT
 
 
 def describe() -> dict[str, str | int | bool]:

@@ -17,7 +17,7 @@ from ebeac.config import TrainConfig
 from ebeac.eval.cli import main as eval_main
 from ebeac.run.trainer import Trainer
 from tests.browser import screenshot
-from tests.hardware import bf16_matmul_hardware, cpu_name
+from tests.hardware import bf16_matmul_hardware, cpu_name, medium_matmul_effect
 from tests.test_replay import scene_pixels
 
 
@@ -179,9 +179,9 @@ def test_ebeac_eval_q_check_prints_both_critics(run_dir, capsys):
 def test_evaluation_under_the_runs_numerics_reproduces_its_own_final_evaluation(tmp_path, capsys):
     """A run trained with bf16 matmul inputs: evaluated again under run_numerics (ebeac-eval's setting: the run's
     thread count and matmul precision), its final checkpoint returns exactly what its last metrics row holds; in
-    float32 it does not where the CPU has bf16 hardware (so the setting matters), and it does, bit for bit, where it has
-    none (medium is then float32 itself); the process's torch settings come back afterwards; ebeac-eval
-    prints the same."""
+    float32 it does not where the CPU has bf16 hardware (so the setting matters), and it does, bit for bit, where medium
+    changes no matmul (AVX2-only EPYC), or to float32 rounding where medium picks another float32 kernel (AVX512-BF16
+    EPYC); the process's torch settings come back afterwards; ebeac-eval prints the same."""
     import csv
 
     import torch
@@ -211,8 +211,12 @@ def test_evaluation_under_the_runs_numerics_reproduces_its_own_final_evaluation(
     differs = any(float32[n].mean_return != again[n].mean_return for n in ("pi_s", "pi_z"))
     if bf16_matmul_hardware():
         assert differs, "bf16 matmul inputs changed no return: the run's precision was not in effect"
-    else:  # no bf16 hardware: medium is float32 itself, so evaluating under float32 must give the same returns
-        assert not differs, f"medium and float32 disagree on {cpu_name()}, which has no bf16 hardware"
+    elif medium_matmul_effect() == 0.0:  # medium is float32 itself here, so float32 must give the same returns
+        assert not differs, f"medium and float32 disagree on {cpu_name()}, where medium changes no matmul"
+    else:  # medium picks another float32 kernel here: the returns agree to float32 rounding, carried by the episodes
+        for n in ("pi_s", "pi_z"):
+            gap = abs(float32[n].mean_return - again[n].mean_return)
+            assert gap <= 1e-3 * (1 + abs(again[n].mean_return)), (n, float32[n], again[n], cpu_name())
     assert torch.get_float32_matmul_precision() == "highest"
     assert eval_main([str(run), "--episodes", "3"]) == 0
     rows = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()[1:]}

@@ -15,7 +15,7 @@ from ebeac.algos.agent import Agent
 from ebeac.algos.networks import Actor, TwinQ, polyak_update, squashed_gaussian_log_prob
 from ebeac.config import TrainConfig
 from ebeac.rollout.buffer import Batch
-from tests.hardware import bf16_matmul_hardware, cpu_name
+from tests.hardware import BF16_EFFECT, bf16_matmul_hardware, cpu_name, medium_matmul_effect
 
 
 def _torch_squashed(mean, std, low, high):
@@ -257,15 +257,21 @@ def test_medium_matmul_precision_stays_near_the_recording():
     assert max(worst.values()) < 0.1, sorted(worst.items(), key=lambda kv: -kv[1])[:3]
     if bf16_matmul_hardware():
         assert max(worst.values()) > 1e-4, "matmul_precision=medium had no effect"
-    else:  # no bfloat16 hardware: medium is plain float32, bit for bit
-        for algo in ("ebeac",):
-            torch.set_float32_matmul_precision("medium")
-            try:
-                medium = loss_regression.run_updates(algo, 5, torch.float32)
-            finally:
-                torch.set_float32_matmul_precision(previous)
-            highest = loss_regression.run_updates(algo, 5, torch.float32)
-            assert medium == highest, f"medium changed {algo}'s updates on {cpu_name()}, which has no bf16 hardware"
+        return
+    # No bfloat16 matmuls here: medium is float32, bit for bit where it keeps the kernel (AVX2-only EPYC), within
+    # float32 rounding where it picks another float32 kernel (AVX512-BF16 EPYC: machine.medium_matmul_effect).
+    torch.set_float32_matmul_precision("medium")
+    try:
+        medium = loss_regression.run_updates("ebeac", 5, torch.float32)
+    finally:
+        torch.set_float32_matmul_precision(previous)
+    highest = loss_regression.run_updates("ebeac", 5, torch.float32)
+    if medium_matmul_effect() == 0.0:
+        assert medium == highest, f"medium changed ebeac's updates on {cpu_name()}, where it changes no matmul"
+    else:
+        for key in highest:
+            a, b = np.asarray(medium[key]), np.asarray(highest[key])
+            assert np.max(np.abs(a - b)) <= BF16_EFFECT * (np.max(np.abs(b)) + 1e-3), (key, a, b, cpu_name())
 
 
 def test_stacked_members_equal_the_one_network_modules():

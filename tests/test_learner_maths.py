@@ -260,12 +260,13 @@ def test_medium_matmul_precision_stays_near_the_recording():
         return
     # No bfloat16 matmuls here: medium is float32, bit for bit where it keeps the kernel (AVX2-only EPYC), within
     # float32 rounding where it picks another float32 kernel (AVX512-BF16 EPYC: machine.medium_matmul_effect).
-    torch.set_float32_matmul_precision("medium")
     try:
+        torch.set_float32_matmul_precision("medium")
         medium = loss_regression.run_updates("ebeac", 5, torch.float32)
+        torch.set_float32_matmul_precision("highest")
+        highest = loss_regression.run_updates("ebeac", 5, torch.float32)
     finally:
         torch.set_float32_matmul_precision(previous)
-    highest = loss_regression.run_updates("ebeac", 5, torch.float32)
     if medium_matmul_effect() == 0.0:
         assert medium == highest, f"medium changed ebeac's updates on {cpu_name()}, where it changes no matmul"
     else:

@@ -4,12 +4,13 @@
 per env the actions, and the observations, rewards, (terminated, truncated, is_grasped) flags and the ``all``
 heuristic features they produced.
 
-Bit for bit on the CPU types it was recorded and first checked on (Intel Xeon, AVX2-only AMD EPYC). Drake's
-arithmetic is not the same on every CPU type, though: on an AMD EPYC with AVX-512 (family 25, model 17, seen
-2026-12-21) the first step's observation differs from the recording by 2e-16, and contact amplifies that to 5e-6 by
-step 40. So the replay must match to rounding at the first step (1e-12) and to 1e-4 after it, its rewards to 1e-6,
-and its flags exactly; the heuristics of the recorded observations must give the recorded z bit for bit. A change of
-dynamics, reward or observation shows at 1e-3 or more.
+Bit for bit where the CPU's arithmetic is the recording's: the Intel Xeon and the AVX2-only AMD EPYC, where the
+first step already matches exactly. Drake's arithmetic is not the same on every CPU type, though: on an AMD EPYC
+with AVX-512 (family 25, model 17, seen 2026-12-21) the first step's observation differs at float32 rounding, and
+contact amplifies that to 5e-6 by step 40. There the first step must match to float32 rounding (4 eps relative,
+1e-12 absolute), every step to 1e-4, the rewards to 1e-6 relative, the flags exactly, and the recorded
+observations' z bit for bit. A 0.1% change of the first action alone moves the first step's observation by 1e-3
+(measured on both envs), so a change of dynamics, reward or observation still fails it.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ DATA = np.load(Path(__file__).parent / "data" / "v0_replay.npz")
 
 
 @pytest.mark.parametrize("env_id", ["drake_env/PickAndLift-v0", "drake_env/Reach-v0"])
-def test_v0_episode_replays_bit_for_bit(env_id):
+def test_v0_episode_replays(env_id):
     name = env_id.split("/")[1].replace("-", "_")
     actions, rewards = DATA[f"{name}/actions"], DATA[f"{name}/rewards"]
     env = gym.make(env_id)
@@ -42,9 +43,15 @@ def test_v0_episode_replays_bit_for_bit(env_id):
     observations, recorded = np.stack(observations), DATA[f"{name}/obs"]
     assert observations.shape == recorded.shape and observations.dtype == recorded.dtype
     np.testing.assert_array_equal(observations[0], recorded[0])  # the reset: no simulation step yet
-    np.testing.assert_allclose(observations[1], recorded[1], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(observations, recorded, rtol=0, atol=1e-4)
-    np.testing.assert_allclose(np.array(got_rewards), rewards, rtol=0, atol=1e-6)
     np.testing.assert_array_equal(np.array(flags), DATA[f"{name}/flags"])
     np.testing.assert_array_equal(HeuristicSet.parse("all")(recorded), DATA[f"{name}/z"])
+    if np.array_equal(observations[1], recorded[1]):  # the recording's arithmetic: everything bit for bit
+        np.testing.assert_array_equal(observations, recorded)
+        np.testing.assert_array_equal(np.array(got_rewards), rewards)
+        np.testing.assert_array_equal(HeuristicSet.parse("all")(observations), DATA[f"{name}/z"])
+        return
+    eps = float(np.finfo(np.float32).eps)  # first step: float32 rounding (values near 0 differ by < 1e-12)
+    np.testing.assert_allclose(observations[1], recorded[1], rtol=4 * eps, atol=1e-12)
+    np.testing.assert_allclose(observations, recorded, rtol=0, atol=1e-4)
+    np.testing.assert_allclose(np.array(got_rewards), rewards, rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(HeuristicSet.parse("all")(observations), DATA[f"{name}/z"], rtol=0, atol=1e-4)

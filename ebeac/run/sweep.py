@@ -14,8 +14,9 @@ has one (a readable one; else from the start: a trial whose checkpoint is corrup
 ``<sweep_dir>/.discarded/`` first, never deleted). An existing trial must have the grid's configuration: rerunning a
 sweep with other settings for the same trial directories stops with an error naming the keys, except
 ``total_steps``, which may grow (finished trials then continue from their last checkpoint to the new total).
-With ``committed`` (a folder of trials' metrics kept in git), a trial that is absent here but finished there is
-skipped: a fresh clone resumes the sweep from what earlier sessions committed (their unfinished trials start again).
+With ``committed`` (a folder of trials' metrics kept in git), a trial finished there is skipped, even where this
+machine holds an older unfinished copy: a fresh clone resumes the sweep from what earlier sessions committed (their
+unfinished trials start again).
 
 The grid is :mod:`ebeac.run.sweep_grid`'s; the command line :mod:`ebeac.run.sweep_cli`'s.
 """

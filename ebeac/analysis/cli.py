@@ -107,8 +107,8 @@ def _main(argv, prog: str, action, configure=None) -> int:
 
 def save_trials(groups, folder: Path) -> None:
     """Copy every run's small metric files to ``folder/<run name>``, each written whole (:func:`replace_atomically`).
-    A copy there that is finished is never replaced by an unfinished run (a machine's stale ``runs/``): that run is
-    left out, with a line on stderr."""
+    A copy there is never replaced by a run that is unfinished while it is finished, or less far on (a machine's
+    stale ``runs/``, a trial started again from step 0): that run is left out, with a line on stderr."""
     for runs in groups.values():
         for run in runs:
             src, dst = Path(run.dir), folder / Path(run.dir).name

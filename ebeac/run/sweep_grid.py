@@ -38,7 +38,7 @@ class SweepSpec:
     cpus_per_trial: float = 1.0
     """Ray CPUs reserved by one trial (also its torch thread count, rounded down, at least 1)."""
     committed: str | None = None
-    """A folder of trials' metrics kept in git (``ebeac-report --save-trials``): a trial found there finished, with
+    """A folder of trials' metrics kept in git (``ebeac-report --trials-only``): a trial found there finished, with
     the grid's settings, is skipped, so a sweep run again on a fresh clone (``sweep_dir`` gone) runs only what is left.
     """
 

@@ -19,16 +19,29 @@ MACHINES_FILE = "machines.csv"
 MACHINE_COLUMNS = ("env_steps", "utc", "cpu", "cores", "bf16_matmul", "torch")
 
 
-def cpu_model() -> str:
-    """The CPU's model name from ``/proc/cpuinfo`` (``platform.processor()`` elsewhere), or ``"unknown"``."""
+def cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
+    """The CPU's model name from ``/proc/cpuinfo`` with its family and model numbers, as ``"AMD EPYC (family 25,
+    model 17)"`` (``platform.processor()`` elsewhere), or ``"unknown"``.
+
+    The numbers are kept because the name alone does not tell the machines apart: two kinds of CPU here both call
+    themselves "AMD EPYC", one with AVX2 only and one (family 25, model 17) with AVX-512 and AVX512-BF16, and their
+    speeds and Drake's rounding differ."""
+    fields: dict[str, str] = {}
     try:
-        with open("/proc/cpuinfo") as f:
+        with open(cpuinfo) as f:
             for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
+                if not line.strip():  # the first processor's block ends here
+                    break
+                key, _, value = line.partition(":")
+                fields.setdefault(key.strip(), value.strip())
     except OSError:
         pass
-    return platform.processor() or "unknown"
+    name = fields.get("model name")
+    if not name:
+        return platform.processor() or "unknown"
+    labels = (("cpu family", "family"), ("model", "model"))
+    numbers = [f"{label} {fields[key]}" for key, label in labels if key in fields]
+    return f"{name} ({', '.join(numbers)})" if numbers else name
 
 
 def usable_cores() -> int:

@@ -34,7 +34,7 @@ def write_machines(groups, out: Path) -> str:
             steps = run.metrics.get("env_steps")
             last = int(steps.max()) if steps is not None and steps.size else 0
             starts = run_machines(run.dir, last)
-            cpus.update({s.split(",")[0] for s in starts} or {"unknown"})
+            cpus.update({row["cpu"] for row in read_machines(run.dir)} or {"unknown"})
             arm = label if hset == "-" else f"{label} with {hset}"
             lines.append(f"| {Path(run.dir).name} | {arm} | {'; '.join(starts) or 'unknown (no machines.csv)'} |")
     if not cpus or set(cpus) == {"unknown"}:

@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ebeac.machine import cpu_model
+
 LEARNED = -400.0
 """A final mean return above this counts as learned (Pendulum-v1: a random policy scores about −1,200)."""
 AGREE = 150.0
@@ -133,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         seeds = [int(s) for s in args.seeds.split(",")]
         runners = {"ours": ours, "sb3": sb3}
         out = {"steps": args.steps, "seeds": seeds, "settings": COMMON, "band": {"learned": LEARNED, "agree": AGREE}}
-        out["cpu"] = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if "model name" in ln), "?")
+        out["cpu"] = cpu_model()
         out["python"] = platform.python_version()
         for name in args.which.split(","):
             out[name] = {}

@@ -19,13 +19,20 @@ MACHINES_FILE = "machines.csv"
 MACHINE_COLUMNS = ("env_steps", "utc", "cpu", "cores", "bf16_matmul", "torch")
 
 
-def cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
-    """The CPU's model name from ``/proc/cpuinfo`` with its family and model numbers, as ``"AMD EPYC (family 25,
-    model 17)"`` (``platform.processor()`` elsewhere), or ``"unknown"``.
+MATMUL_FLAGS = ("avx2", "avx512f", "avx512_bf16", "amx_bf16")
+"""The CPU flags :func:`cpu_model` names: the vector and bf16 units that the matmul kernels and Drake's arithmetic
+depend on."""
 
-    The numbers are kept because the name alone does not tell the machines apart: two kinds of CPU here both call
-    themselves "AMD EPYC", one with AVX2 only and one (family 25, model 17) with AVX-512 and AVX512-BF16, and their
-    speeds and Drake's rounding differ."""
+
+def cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
+    """The CPU's model name from ``/proc/cpuinfo`` with its family and model numbers and which of
+    :data:`MATMUL_FLAGS` it has, as ``"AMD EPYC (family 25, model 17, avx2 avx512f avx512_bf16)"``
+    (``platform.processor()`` where there is no model name), or ``"unknown"``.
+
+    The name alone does not tell the machines here apart: two kinds of CPU both call themselves "AMD EPYC", one
+    with AVX2 only and one (family 25, model 17) with AVX-512 and AVX512-BF16, and their speeds and Drake's rounding
+    differ. A virtual machine may show the same family and model with some units masked, so the flags are named
+    too. Rows of ``machines.csv`` written before 2026-12-21 carry the bare model name."""
     fields: dict[str, str] = {}
     try:
         with open(cpuinfo) as f:
@@ -40,8 +47,11 @@ def cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
     if not name:
         return platform.processor() or "unknown"
     labels = (("cpu family", "family"), ("model", "model"))
-    numbers = [f"{label} {fields[key]}" for key, label in labels if key in fields]
-    return f"{name} ({', '.join(numbers)})" if numbers else name
+    details = [f"{label} {fields[key]}" for key, label in labels if key in fields]
+    if "flags" in fields:
+        present = set(fields["flags"].split())
+        details.append(" ".join(flag for flag in MATMUL_FLAGS if flag in present) or "no avx2")
+    return f"{name} ({', '.join(details)})" if details else name
 
 
 def usable_cores() -> int:

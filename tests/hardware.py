@@ -15,5 +15,5 @@ __all__ = ["BF16_EFFECT", "bf16_matmul_hardware", "cpu_name", "medium_matmul_eff
 
 
 def cpu_name() -> str:
-    """The CPU's model name (``/proc/cpuinfo``), for messages."""
+    """The CPU's model name with its family, model and matmul flags (``/proc/cpuinfo``), for messages."""
     return cpu_model()

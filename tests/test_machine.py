@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import csv
+import platform
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from ebeac.analysis.machines import write_machines
 from ebeac.machine import MACHINE_COLUMNS, cpu_model
@@ -15,26 +17,47 @@ vendor_id\t: AuthenticAMD
 cpu family\t: {family}
 model\t\t: {model}
 model name\t: AMD EPYC
-flags\t\t: fpu avx2
+flags\t\t: {flags}
 
 """
 
 
-def test_cpu_model_names_family_and_model_of_the_first_processor(tmp_path):
+def test_cpu_model_names_family_model_and_flags_of_the_first_processor(tmp_path):
     info = tmp_path / "cpuinfo"
-    info.write_text(EPYC_BLOCK.format(i=0, family=25, model=17) + EPYC_BLOCK.format(i=1, family=23, model=49))
-    assert cpu_model(str(info)) == "AMD EPYC (family 25, model 17)"
+    info.write_text(EPYC_BLOCK.format(i=0, family=25, model=17, flags="fpu avx2 avx512f avx512_bf16")
+                    + EPYC_BLOCK.format(i=1, family=23, model=49, flags="fpu avx2"))  # fmt: skip
+    assert cpu_model(str(info)) == "AMD EPYC (family 25, model 17, avx2 avx512f avx512_bf16)"
+    # the first block only: a key it lacks is not taken from the next processor's block
+    first_without_model = "processor\t: 0\nmodel name\t: AMD EPYC\n\n" + EPYC_BLOCK.format(i=1, family=23, model=49,
+                                                                                          flags="avx2")  # fmt: skip
+    info.write_text(first_without_model)
+    assert cpu_model(str(info)) == "AMD EPYC"
     intel = tmp_path / "intel"
-    intel.write_text("processor\t: 0\ncpu family\t: 6\nmodel\t\t: 143\nmodel name\t: Intel(R) Xeon(R) Platinum 8481C\n")
-    assert cpu_model(str(intel)) == "Intel(R) Xeon(R) Platinum 8481C (family 6, model 143)"
+    intel.write_text("processor\t: 0\ncpu family\t: 6\nmodel\t\t: 143\nmodel name\t: Intel(R) Xeon(R) Platinum 8481C\n"
+                     "flags\t\t: fpu avx2 avx512f avx512_bf16 amx_bf16 amx_tile\n")  # fmt: skip
+    assert (
+        cpu_model(str(intel))
+        == "Intel(R) Xeon(R) Platinum 8481C (family 6, model 143, avx2 avx512f avx512_bf16 amx_bf16)"
+    )
+    old = tmp_path / "old"
+    old.write_text("model name\t: Some CPU\nflags\t\t: fpu sse2\n")
+    assert cpu_model(str(old)) == "Some CPU (no avx2)"
     bare = tmp_path / "bare"
     bare.write_text("model name\t: Some CPU\n")
     assert cpu_model(str(bare)) == "Some CPU"
+    assert cpu_model(str(tmp_path / "missing")) == (platform.processor() or "unknown")
 
 
-def test_cpu_model_of_this_machine_is_named():
+def test_cpu_model_of_this_machine_names_its_family():
+    try:
+        with open("/proc/cpuinfo") as f:
+            info = f.read()
+    except OSError:
+        pytest.skip("no /proc/cpuinfo here")
+    if "model name" not in info or "cpu family" not in info:
+        pytest.skip("this CPU's /proc/cpuinfo names no model or family (not x86)")
     name = cpu_model()
-    assert name and name != "unknown"
+    assert "(family " in name and ", model " in name, name
 
 
 def _run(tmp_path, name, cpus):
@@ -43,18 +66,22 @@ def _run(tmp_path, name, cpus):
     with open(run_dir / "machines.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=MACHINE_COLUMNS)
         writer.writeheader()
-        for step, cpu in cpus:
+        for step, cpu, bf16 in cpus:
             writer.writerow({"env_steps": step, "utc": "2026-12-21T00:00:00Z", "cpu": cpu, "cores": 2,
-                             "bf16_matmul": False, "torch": "2.13.0+cpu"})  # fmt: skip
+                             "bf16_matmul": bf16, "torch": "2.13.0+cpu"})  # fmt: skip
     return SimpleNamespace(dir=run_dir, metrics={"env_steps": np.array([100, 200])})
 
 
 def test_machines_report_counts_runs_per_cpu_with_commas_in_the_name(tmp_path):
-    new, old = "AMD EPYC (family 25, model 17)", "AMD EPYC (family 23, model 49)"
-    groups = {("SAC", "-"): [_run(tmp_path, "a", [(0, new)]), _run(tmp_path, "b", [(0, old), (100, new)])]}
+    new, old = "AMD EPYC (family 25, model 17, avx2 avx512f avx512_bf16)", "AMD EPYC (family 23, model 49, avx2)"
+    groups = {("SAC", "-"): [_run(tmp_path, "a", [(0, new, False)]),
+                             _run(tmp_path, "b", [(0, old, False), (100, new, False)]),
+                             _run(tmp_path, "c", [(0, "AMD EPYC", True)])]}  # fmt: skip
     out = tmp_path / "report"
     out.mkdir()
     summary = write_machines(groups, out)
-    assert summary == f"machines: {old} (1 runs), {new} (2 runs)\n"
+    bare = "AMD EPYC (family not recorded) (bf16 matmul hardware)"
+    assert summary == f"machines: {old} (1 runs), {new} (2 runs), {bare} (1 runs)\n"
     md = (out / "machines.md").read_text()
     assert f"| b | SAC | {old}, 2 cores: steps 0–100; {new}, 2 cores: steps 100–200 |" in md
+    assert f"| c | SAC | {bare}, 2 cores: steps 0–200 |" in md

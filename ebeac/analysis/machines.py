@@ -14,15 +14,21 @@ from ebeac.analysis.output import remove_stale, write_text_atomically
 from ebeac.machine import read_machines
 
 
+def _machine(row: dict[str, str]) -> str:
+    """A ``machines.csv`` row's CPU, as the report names it: rows from before the CPU's family, model and flags were
+    recorded (2026-12-21) say so, and bf16 matmul hardware is marked."""
+    cpu = row["cpu"] if "(" in row["cpu"] or row["cpu"] == "unknown" else f"{row['cpu']} (family not recorded)"
+    return cpu + (" (bf16 matmul hardware)" if row.get("bf16_matmul") == "True" else "")
+
+
 def run_machines(run_dir: Path, last_step: int) -> list[str]:
-    """``"CPU [bf16] steps A–B"`` for each start of training recorded in ``run_dir/machines.csv``."""
+    """``"CPU [bf16], N cores: steps A–B"`` for each start of training recorded in ``run_dir/machines.csv``."""
     rows = read_machines(run_dir)
     out = []
     for i, row in enumerate(rows):
         start = int(row["env_steps"])
         end = int(rows[i + 1]["env_steps"]) if i + 1 < len(rows) else last_step
-        bf16 = " (bf16 matmul hardware)" if row.get("bf16_matmul") == "True" else ""
-        out.append(f"{row['cpu']}{bf16}, {row['cores']} cores: steps {start}–{end}")
+        out.append(f"{_machine(row)}, {row['cores']} cores: steps {start}–{end}")
     return out
 
 
@@ -34,7 +40,7 @@ def write_machines(groups, out: Path) -> str:
             steps = run.metrics.get("env_steps")
             last = int(steps.max()) if steps is not None and steps.size else 0
             starts = run_machines(run.dir, last)
-            cpus.update({row["cpu"] for row in read_machines(run.dir)} or {"unknown"})
+            cpus.update({_machine(row) for row in read_machines(run.dir)} or {"unknown"})
             arm = label if hset == "-" else f"{label} with {hset}"
             lines.append(f"| {Path(run.dir).name} | {arm} | {'; '.join(starts) or 'unknown (no machines.csv)'} |")
     if not cpus or set(cpus) == {"unknown"}:

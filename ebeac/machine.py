@@ -32,7 +32,7 @@ def cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
     The name alone does not tell the machines here apart: two kinds of CPU both call themselves "AMD EPYC", one
     with AVX2 only and one (family 25, model 17) with AVX-512 and AVX512-BF16, and their speeds and Drake's rounding
     differ. A virtual machine may show the same family and model with some units masked, so the flags are named
-    too. Rows of ``machines.csv`` written before 2026-12-21 carry the bare model name."""
+    too. Rows of ``machines.csv`` written before 2026-12-21 19:51 UTC carry the bare model name."""
     fields: dict[str, str] = {}
     try:
         with open(cpuinfo) as f:

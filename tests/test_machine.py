@@ -60,28 +60,32 @@ def test_cpu_model_of_this_machine_names_its_family():
     assert "(family " in name and ", model " in name, name
 
 
-def _run(tmp_path, name, cpus):
+def _run(tmp_path, name, cpus, utc="2026-12-21T00:00:00Z"):
     run_dir = tmp_path / name
     run_dir.mkdir()
     with open(run_dir / "machines.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=MACHINE_COLUMNS)
         writer.writeheader()
         for step, cpu, bf16 in cpus:
-            writer.writerow({"env_steps": step, "utc": "2026-12-21T00:00:00Z", "cpu": cpu, "cores": 2,
+            writer.writerow({"env_steps": step, "utc": utc, "cpu": cpu, "cores": 2,
                              "bf16_matmul": bf16, "torch": "2.13.0+cpu"})  # fmt: skip
     return SimpleNamespace(dir=run_dir, metrics={"env_steps": np.array([100, 200])})
 
 
 def test_machines_report_counts_runs_per_cpu_with_commas_in_the_name(tmp_path):
     new, old = "AMD EPYC (family 25, model 17, avx2 avx512f avx512_bf16)", "AMD EPYC (family 23, model 49, avx2)"
+    xeon = "Intel(R) Xeon(R) Platinum 8481C"  # a bare name with brackets: still "family not recorded"
     groups = {("SAC", "-"): [_run(tmp_path, "a", [(0, new, False)]),
                              _run(tmp_path, "b", [(0, old, False), (100, new, False)]),
-                             _run(tmp_path, "c", [(0, "AMD EPYC", True)])]}  # fmt: skip
+                             _run(tmp_path, "c", [(0, "AMD EPYC", True)]),
+                             _run(tmp_path, "d", [(0, xeon, True)], utc="2026-12-21T20:00:00Z")]}  # fmt: skip
     out = tmp_path / "report"
     out.mkdir()
     summary = write_machines(groups, out)
-    bare = "AMD EPYC (family not recorded) (bf16 matmul hardware)"
-    assert summary == f"machines: {old} (1 runs), {new} (2 runs), {bare} (1 runs)\n"
+    bare = "AMD EPYC (family not recorded) (bf16 by the CPU flags, not measured)"
+    intel = f"{xeon} (family not recorded) (bf16 matmul hardware)"
+    assert summary == f"machines: {old} (1 runs), {new} (2 runs), {bare} (1 runs), {intel} (1 runs)\n"
     md = (out / "machines.md").read_text()
     assert f"| b | SAC | {old}, 2 cores: steps 0–100; {new}, 2 cores: steps 100–200 |" in md
     assert f"| c | SAC | {bare}, 2 cores: steps 0–200 |" in md
+    assert f"| d | SAC | {intel}, 2 cores: steps 0–200 |" in md

@@ -7,18 +7,29 @@ listed as unknown. Nothing here imports torch.
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 from pathlib import Path
 
 from ebeac.analysis.output import remove_stale, write_text_atomically
 from ebeac.machine import read_machines
 
+BF16_MEASURED_SINCE = "2026-12-21T18:33:07Z"
+"""Rows of ``machines.csv`` from before this time (commit 647400e) took ``bf16_matmul`` from the CPU's flags, which
+said True on an AMD EPYC whose ``medium`` precision takes no bf16 inputs (family 25, model 17); later rows measure
+it (:func:`ebeac.machine.bf16_matmul_hardware`)."""
+_FAMILY = re.compile(r"\(family \d+")
+
 
 def _machine(row: dict[str, str]) -> str:
-    """A ``machines.csv`` row's CPU, as the report names it: rows from before the CPU's family, model and flags were
-    recorded (2026-12-21) say so, and bf16 matmul hardware is marked."""
-    cpu = row["cpu"] if "(" in row["cpu"] or row["cpu"] == "unknown" else f"{row['cpu']} (family not recorded)"
-    return cpu + (" (bf16 matmul hardware)" if row.get("bf16_matmul") == "True" else "")
+    """A ``machines.csv`` row's CPU, as the report names it. Rows without the CPU's family and model (written before
+    2026-12-21 19:51 UTC, or on a CPU whose ``/proc/cpuinfo`` has none) say so. bf16 matmul hardware is marked, as
+    read off the flags in rows from before :data:`BF16_MEASURED_SINCE`."""
+    cpu = row["cpu"] if _FAMILY.search(row["cpu"]) or row["cpu"] == "unknown" else f"{row['cpu']} (family not recorded)"
+    if row.get("bf16_matmul") != "True":
+        return cpu
+    measured = row.get("utc", "") >= BF16_MEASURED_SINCE
+    return cpu + (" (bf16 matmul hardware)" if measured else " (bf16 by the CPU flags, not measured)")
 
 
 def run_machines(run_dir: Path, last_step: int) -> list[str]:

@@ -32,9 +32,8 @@ def _machine(row: dict[str, str]) -> str:
     return cpu + (" (bf16 matmul hardware)" if measured else " (bf16 by the CPU flags, not measured)")
 
 
-def run_machines(run_dir: Path, last_step: int) -> list[str]:
-    """``"CPU [bf16], N cores: steps A–B"`` for each start of training recorded in ``run_dir/machines.csv``."""
-    rows = read_machines(run_dir)
+def run_machines(rows: list[dict[str, str]], last_step: int) -> list[str]:
+    """``"CPU [bf16], N cores: steps A–B"`` for each start of training in a run's ``machines.csv`` ``rows``."""
     out = []
     for i, row in enumerate(rows):
         start = int(row["env_steps"])
@@ -50,8 +49,9 @@ def write_machines(groups, out: Path) -> str:
         for run in runs:
             steps = run.metrics.get("env_steps")
             last = int(steps.max()) if steps is not None and steps.size else 0
-            starts = run_machines(run.dir, last)
-            cpus.update({_machine(row) for row in read_machines(run.dir)} or {"unknown"})
+            rows = read_machines(run.dir)
+            starts = run_machines(rows, last)
+            cpus.update({_machine(row) for row in rows} or {"unknown"})
             arm = label if hset == "-" else f"{label} with {hset}"
             lines.append(f"| {Path(run.dir).name} | {arm} | {'; '.join(starts) or 'unknown (no machines.csv)'} |")
     if not cpus or set(cpus) == {"unknown"}:

@@ -11,19 +11,8 @@ fi
 [ "${1:-}" = --save ] && exit 0   # at a session's end: keep the trials, and analyse nothing before the plan says
 # The plan's analysis waits for its trials (docs/plans/v1-diayn.md, addendum of 2026-12-21 16:57): this part's 10
 # and part 1's SAC and EBE-AC(0.1) seeds 0-9, every one finished (--budget would also take an unfinished run past 100k).
-python - "$main" "$out/trials" <<'PY'
-import sys
-from pathlib import Path
-
-from ebeac.analysis.runs import finished, load_run
-
-main, here = Path(sys.argv[1]), Path(sys.argv[2])
-need = [main / f"{a}-s{k}" for a in ("sac", "ebeac-eps0.1-distance+alignment+grasp") for k in range(10)]
-need += [here / f"{a}-s{k}" for a in ("diayn", "ebeac-diayn-eps0.2-distance+alignment+grasp") for k in range(5)]
-left = [p.name for p in need if not ((p / "metrics.csv").is_file() and finished(load_run(p)))]
-if left:
-    sys.exit(f"make.sh: the plan's analysis waits for all {len(need)} trials; not finished yet: {', '.join(left)}")
-PY
+python -m ebeac.analysis.planned "$main"/{sac,ebeac-eps0.1-distance+alignment+grasp}-s{0..9} \
+    "$out"/trials/{diayn,ebeac-diayn-eps0.2-distance+alignment+grasp}-s{0..4}
 ebeac-report "$out/trials" --out "$out" --diayn-lambda 0.1
 C="EBE-AC(0.2)+DIAYN[λ=0.1] with distance,alignment,grasp"
 E="EBE-AC(0.1) with distance,alignment,grasp"

@@ -13,20 +13,9 @@ fi
 [ "${1:-}" = --save ] && exit 0   # at a session's end: keep the trials, and analyse nothing before the plan says
 # The plan's analysis waits for its trials (docs/plans/v1-main.md): SAC and EBE-AC(0.1) seeds 0-9, every one
 # finished, and CrossQ seeds 0-4 once any CrossQ trial is here.
-python - "$out/trials" <<'PY'
-import sys
-from pathlib import Path
-
-from ebeac.analysis.runs import finished, load_run
-
-here = Path(sys.argv[1])
-need = [here / f"{a}-s{k}" for a in ("sac", "ebeac-eps0.1-distance+alignment+grasp") for k in range(10)]
-if any(here.glob("crossq-*")):
-    need += [here / f"crossq-s{k}" for k in range(5)]
-left = [p.name for p in need if not ((p / "metrics.csv").is_file() and finished(load_run(p)))]
-if left:
-    sys.exit(f"make.sh: the plan's analysis waits for all {len(need)} trials; not finished yet: {', '.join(left)}")
-PY
+need=("$out"/trials/{sac,ebeac-eps0.1-distance+alignment+grasp}-s{0..9})
+if compgen -G "$out/trials/crossq-*" > /dev/null; then need+=("$out"/trials/crossq-s{0..4}); fi
+python -m ebeac.analysis.planned "${need[@]}"
 ebeac-report "$out/trials" --out "$out"
 ebeac-plot   "$out/trials" --out "$out"
 E="EBE-AC(0.1) with distance,alignment,grasp"

@@ -12,21 +12,9 @@ for task in pickandplace offcentre; do
     fi
     [ "${1:-}" = --save ] && continue   # at a session's end: keep the trials, and analyse nothing before the plan says
     # The plan's analysis waits for its trials (docs/plans/v1-reuse.md): every arm's seeds 0-4, every one finished.
-    python - "$out/trials" $task <<'PY'
-import sys
-from pathlib import Path
-
-from ebeac.analysis.runs import finished, load_run
-
-here, task = Path(sys.argv[1]), sys.argv[2]
-arms = ["sac", "ebeac-eps0.1-distance+alignment+grasp"]
-if task == "offcentre":
-    arms.append("ebeac-eps0.1-distance+alignment+grasp+com")
-need = [here / f"{a}-s{k}" for a in arms for k in range(5)]
-left = [p.name for p in need if not ((p / "metrics.csv").is_file() and finished(load_run(p)))]
-if left:
-    sys.exit(f"make.sh: the plan's analysis of {task} waits for all {len(need)} trials; not finished yet: {', '.join(left)}")
-PY
+    need=("$out"/trials/{sac,ebeac-eps0.1-distance+alignment+grasp}-s{0..4})
+    if [ $task = offcentre ]; then need+=("$out"/trials/ebeac-eps0.1-distance+alignment+grasp+com-s{0..4}); fi
+    python -m ebeac.analysis.planned "${need[@]}"
     ebeac-report "$out/trials" --out "$out"
     ebeac-plot   "$out/trials" --out "$out"
     python -m ebeac.analysis.endpoints "$out/trials" --out "$out/primary.md" \

@@ -148,3 +148,47 @@ def test_report_writes_families_per_env_id_with_the_lstsq_coefficients(tmp_path,
     write_run(single, "one-s0", "ebeac", [0.0, 1.0, 1.0], "grasp", total_steps=3000)
     assert report_main([str(single), "--out", str(out)]) == 0
     assert not (out / "families.md").exists() and not (out / "families.csv").exists()
+
+
+def test_families_in_every_run_or_none_are_held_fixed_and_the_varying_one_is_the_mean_difference(tmp_path):
+    """OffCentreLift-v1's part-3 design: the default set and default + com. Only com varies: its OLS and Shapley
+    estimates are both the difference of the two sets' mean outcomes; the other families are reported not identified.
+    """
+    import heuristics
+
+    fams = heuristics.available()
+    rng = np.random.default_rng(1)
+    means = {}
+    for h in ("distance,alignment,grasp", "distance,alignment,grasp,com"):
+        outcomes = []
+        for k in range(4):
+            succ = rng.choice([0.0, 0.2, 0.6, 1.0], size=4)
+            write_run(tmp_path / "runs", f"{h.replace(',', '+')}-s{k}", "ebeac", succ, h, "drake_env/OffCentreLift-v1",
+                      k, total_steps=4000)  # fmt: skip
+            outcomes.append(succ.mean())
+        means[h] = np.mean(outcomes)
+    out = tmp_path / "out"
+    assert report_main([str(tmp_path / "runs"), "--out", str(out)]) == 0
+    with open(out / "families.csv") as f:
+        rows = {(r["family"], r["estimator"]): r for r in csv.DictReader(f)}
+    diff = means["distance,alignment,grasp,com"] - means["distance,alignment,grasp"]
+    for est in ("ols", "shapley"):
+        assert float(rows["com", est]["estimate"]) == pytest.approx(diff, abs=1e-4)
+        assert rows["com", est]["held_fixed"] == ""
+        for fam in fams:
+            if fam == "com":
+                continue
+            where = "in every run" if fam in ("distance", "alignment", "grasp") else "in no run"
+            assert rows[fam, est]["held_fixed"] == where and rows[fam, est]["estimate"] == "", (fam, est)
+    assert rows["com", "shapley"]["shapley_weight_observed"] == "1.0000"  # both coalitions observed
+    md = (out / "families.md").read_text()
+    assert "2 per (algorithm, env id) = families that vary × 2 estimators" in md
+    assert "**Held fixed**, their effects not identified: distance, alignment, grasp in every run; " in md
+    assert "v(∅) is observed (the set distance,alignment,grasp)" in md
+    assert "| alignment | not identified (in every run) |" in md
+    # two families that always vary together stay unidentified: nothing is estimated
+    for h in ("distance", "distance,plan,reachability"):
+        write_run(tmp_path / "collinear", f"{h.replace(',', '+')}-s0", "ebeac", [0.0, 0.5], h, total_steps=2000)
+    assert report_main([str(tmp_path / "collinear"), "--out", str(tmp_path / "out2")]) == 0
+    md = (tmp_path / "out2" / "families.md").read_text()
+    assert "**The design is rank-deficient**" in md and "plan, reachability in no run" not in md

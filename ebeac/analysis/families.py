@@ -16,6 +16,13 @@ Estimators, per (label, env id), for every registered family f (``heuristics.ava
    estimators differ only where observed coalitions depart from additivity. ``shapley_weight_observed`` is the
    share of f's Shapley weight on marginal contributions v(S ∪ f) − v(S) whose two coalitions are both observed.
 
+Families held fixed. A family present in every run of a pool (or in none) has a column equal to the intercept (or
+zero), so its effect is not identified. It is held fixed: both estimators run over the families that vary, the game
+being v(T) = mean outcome of the runs with set T ∪ P (P: the families in every run), and the fixed ones are reported
+as not identified. A pool of two sets that differ by one family f (OffCentreLift-v1's default set and default +
+``com``) thus gives b_f = φ_f = the difference of the two sets' mean outcomes. Families that vary but always together
+(collinear) still leave the design rank-deficient: then neither estimator is computed.
+
 Bootstrap. Percentile intervals over :data:`N_BOOT` resamples (seed :data:`SEED`) of the runs **within each
 heuristic set** (stratified by set; "by run", not "by set"). Why: the sets are the experiment's design, chosen, not
 drawn from a population of sets; the variation to capture is between seeds of a set. Resampling whole sets would
@@ -139,23 +146,38 @@ def _pools(groups) -> list[tuple[str, str, list[str], list[tuple[frozenset, floa
     return out
 
 
+def held_fixed(masks: np.ndarray, n_families: int) -> dict[int, str]:
+    """The families whose effect a pool cannot identify: ``{k: "in every run" | "in no run"}``."""
+    every, some = np.bitwise_and.reduce(masks), np.bitwise_or.reduce(masks)
+    out = {}
+    for k in range(n_families):
+        if every >> k & 1:
+            out[k] = "in every run"
+        elif not some >> k & 1:
+            out[k] = "in no run"
+    return out
+
+
 def family_rows(groups, n_boot: int = N_BOOT, seed: int = SEED) -> tuple[list[dict], list[dict]]:
     """(one row per label, env id, family and estimator; one summary per label and env id, for the md)."""
     rows, summaries = [], []
     for label, env, valid, pool in _pools(groups):
-        f = len(valid)
         masks = np.array([sum(1 << k for k, name in enumerate(valid) if name in fams) for fams, _ in pool])
-        model = FamilyModel(masks, [v for _, v in pool], f)
+        fixed = held_fixed(masks, len(valid))
+        varying = [k for k in range(len(valid)) if k not in fixed]
+        reduced = np.array([sum(1 << j for j, k in enumerate(varying) if m >> k & 1) for m in masks], dtype=np.int64)
+        model = FamilyModel(reduced, [v for _, v in pool], len(varying))
         point = model.estimate(model.y[None, :])
         boot = model.estimate(model.resample(n_boot, seed)) if point else {}
-        m = f * len(ESTIMATORS)
-        shares = observed_weight(f, set(model.sets))
+        m = len(varying) * len(ESTIMATORS)
+        shares = observed_weight(len(varying), set(model.sets))
         for k, family in enumerate(valid):
             with_f = (masks >> k & 1).astype(bool)
+            j = varying.index(k) if k in varying else None
             for est in ESTIMATORS:
                 row = {"algorithm": label, "env_id": env, "family": family, "estimator": est}
-                col = k + 1 if est == "ols" else k
-                if point:
+                col = None if j is None else j + 1 if est == "ols" else j
+                if point and col is not None:
                     lo, hi = _interval(boot[est][:, col], 1 - CONFIDENCE)
                     blo, bhi = _interval(boot[est][:, col], (1 - CONFIDENCE) / m)
                     row.update(estimate=f"{point[est][0, col]:.4f}", ci95_low=f"{lo:.4f}", ci95_high=f"{hi:.4f}",
@@ -167,43 +189,58 @@ def family_rows(groups, n_boot: int = N_BOOT, seed: int = SEED) -> tuple[list[di
                     "runs_without": int((~with_f).sum()),
                     "sets_with": sum(1 for s in model.sets if s >> k & 1),
                     "sets_without": sum(1 for s in model.sets if not s >> k & 1),
-                    "shapley_weight_observed": f"{shares[k]:.4f}" if est == "shapley" else "",
+                    "shapley_weight_observed": f"{shares[j]:.4f}" if est == "shapley" and j is not None else "",
+                    "held_fixed": fixed.get(k, ""),
                 })  # fmt: skip
                 rows.append(row)
-        summaries.append({"label": label, "env": env, "valid": valid, "model": model, "point": point, "m": m})
+        summaries.append({"label": label, "env": env, "valid": valid, "model": model, "point": point, "m": m,
+                          "fixed": fixed, "varying": varying})  # fmt: skip
     return rows, summaries
 
 
 def _fmt(row: dict, adjusted: bool) -> str:
+    if row["held_fixed"]:
+        return f"not identified ({row['held_fixed']})"
     if not row["estimate"]:
         return "not estimable"
     lo, hi = ("bonferroni_low", "bonferroni_high") if adjusted else ("ci95_low", "ci95_high")
     return f"{float(row['estimate']):+.3f} [{float(row[lo]):+.3f}, {float(row[hi]):+.3f}]"
 
 
-def _set_name(mask: int, valid: list[str]) -> str:
-    names = [name for k, name in enumerate(valid) if mask >> k & 1]
+def _set_name(mask: int, valid: list[str], fixed: dict[int, str], varying: list[int]) -> str:
+    """The heuristic set of a coalition of the families that vary (bit j: ``valid[varying[j]]``)."""
+    names = [name for k, name in enumerate(valid) if fixed.get(k) == "in every run" or
+             (k in varying and mask >> varying.index(k) & 1)]  # fmt: skip
     return "all" if len(names) == len(valid) else ",".join(names) or "∅"
 
 
 def _section(summary: dict, rows: list[dict]) -> list[str]:
     label, env, valid, model, point, m = (summary[k] for k in ("label", "env", "valid", "model", "point", "m"))
-    f = len(valid)
+    fixed, varying = summary["fixed"], summary["varying"]
+    f = len(varying)
     lines = [f"## {label} on {env}", "",
              f"{model.y.size} runs in {len(model.sets)} heuristic sets; outcome: {METRIC_TEXT[ABLATION_METRIC]} of "
              "π_s, one value per run.", ""]  # fmt: skip
+    if fixed:
+        held = [f"{', '.join(valid[k] for k in sorted(fixed) if fixed[k] == where)} {where}"
+                for where in ("in every run", "in no run") if where in fixed.values()]  # fmt: skip
+        these = "the family that varies" if f == 1 else f"the {f} families that vary"
+        lines += [f"**Held fixed**, their effects not identified: {'; '.join(held)}. The estimates below are those of "
+                  f"{these}, with the fixed ones as they are; the coalitions are those of the families that vary.",
+                  ""]  # fmt: skip
     observed = set(model.sets)
     missing = [(k, sum(1 for s in range(1 << f) if bin(s).count("1") == k and s not in observed)) for k in range(f + 1)]
     lines.append(f"Coalitions observed: {len(observed)} of {1 << f}; missing by size: "
                  + ", ".join(f"{k}: {n} of {math.comb(f, k)}" for k, n in missing) + ".")  # fmt: skip
     if not point:
-        lines += ["", "**The design is rank-deficient** (some family is always present, always absent or always "
-                  "together with another in these runs): neither estimator is computed.", ""]  # fmt: skip
+        lines += ["", "**The design is rank-deficient** (families that vary always appear together, or their sets "
+                  "are too few for their number, in these runs): neither estimator is computed.", ""]  # fmt: skip
         return lines
     v = point["values"][0]
     b = point["ols"][0]
-    lines += ["Missing coalitions are imputed by the OLS (additive) fit; v(∅) is never observed (a set needs a "
-              f"family) and is the intercept b_0 = {b[0]:.3f}. Efficiency check: Σ Shapley = "
+    empty = (f"v(∅) is observed (the set {_set_name(0, valid, fixed, varying)})" if 0 in observed else
+             f"v(∅) is never observed (a set needs a family) and is the intercept b_0 = {b[0]:.3f}")  # fmt: skip
+    lines += [f"Missing coalitions are imputed by the OLS (additive) fit; {empty}. Efficiency check: Σ Shapley = "
               f"{point['shapley'][0].sum():.3f} = v(all) − v(∅) = {v[-1]:.3f} − {v[0]:.3f}.", ""]  # fmt: skip
     by = {(r["family"], r["estimator"]): r for r in rows if r["algorithm"] == label and r["env_id"] == env}
     table = [{
@@ -212,12 +249,12 @@ def _section(summary: dict, rows: list[dict]) -> list[str]:
         f"OLS Bonferroni ×{m}": _fmt(by[fam, "ols"], True),
         "Shapley [95% CI]": _fmt(by[fam, "shapley"], False),
         f"Shapley Bonferroni ×{m}": _fmt(by[fam, "shapley"], True),
-        "Shapley weight observed": by[fam, "shapley"]["shapley_weight_observed"],
+        "Shapley weight observed": by[fam, "shapley"]["shapley_weight_observed"] or "–",
         "runs with / without": f"{by[fam, 'ols']['runs_with']} / {by[fam, 'ols']['runs_without']}",
     } for fam in valid]  # fmt: skip
     lines += markdown(table)
     fitted = design_matrix(np.array(model.sets), f) @ b
-    sets = [{"set": _set_name(s, valid), "runs": rows_.size, "mean outcome v(S)": f"{v[s]:.3f}",
+    sets = [{"set": _set_name(s, valid, fixed, varying), "runs": rows_.size, "mean outcome v(S)": f"{v[s]:.3f}",
              "OLS fit": f"{fit:.3f}", "residual": f"{v[s] - fit:+.3f}"}
             for s, rows_, fit in zip(model.sets, model.rows, fitted, strict=True)]  # fmt: skip
     lines += ["", "Observed sets (a residual is the set's departure from the additive model):", ""] + markdown(sets)
@@ -243,7 +280,7 @@ def write_families(groups, out: Path, n_boot: int = N_BOOT, seed: int = SEED) ->
         "sets are the design, fixed; resampling whole sets would leave coalitions and effects unidentified); with n "
         "seeds per set the intervals understate seed variance by (n − 1)/n.",
         "",
-        f"**Comparisons**: {' / '.join(map(str, ms))} per (algorithm, env id) = families × 2 estimators "
+        f"**Comparisons**: {' / '.join(map(str, ms))} per (algorithm, env id) = families that vary × 2 estimators "
         f"({len(summaries)} such pool(s)). The 95% intervals are **not adjusted for multiplicity**; the Bonferroni "
         "columns are the same percentile intervals at level 1 − 0.05 / comparisons.",
         "",

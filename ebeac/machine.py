@@ -23,11 +23,15 @@ MATMUL_FLAGS = ("avx2", "avx512f", "avx512_bf16", "amx_bf16")
 """The CPU flags :func:`cpu_model` names: the vector and bf16 units that the matmul kernels and Drake's arithmetic
 depend on."""
 
+ARM_MATMUL_FEATURES = ("asimd", "sve", "bf16", "i8mm")
+"""The same for an Arm CPU (``/proc/cpuinfo``'s ``Features``): NEON, SVE, and the bf16 and int8 matrix units."""
+
 
 def cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
     """The CPU's model name from ``/proc/cpuinfo`` with its family and model numbers and which of
     :data:`MATMUL_FLAGS` it has, as ``"AMD EPYC (family 25, model 17, avx2 avx512f avx512_bf16)"``
-    (``platform.processor()`` where there is no model name), or ``"unknown"``.
+    (an Arm CPU, which has no model name, as ``"Arm CPU (implementer 0x41, part 0xd40, asimd sve bf16 i8mm)"``;
+    else ``platform.processor()`` where there is no model name), or ``"unknown"``.
 
     The name alone does not tell the machines here apart: two kinds of CPU both call themselves "AMD EPYC", one
     with AVX2 only and one (family 25, model 17) with AVX-512 and AVX512-BF16, and their speeds and Drake's rounding
@@ -44,6 +48,10 @@ def cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
     except OSError:
         pass
     name = fields.get("model name")
+    if not name and "CPU implementer" in fields:  # an Arm CPU: no model name, its maker's and part's numbers instead
+        features = set(fields.get("Features", "").split())
+        units = " ".join(u for u in ARM_MATMUL_FEATURES if u in features) or "no asimd"
+        return f"Arm CPU (implementer {fields['CPU implementer']}, part {fields.get('CPU part', '?')}, {units})"
     if not name:
         return platform.processor() or "unknown"
     labels = (("cpu family", "family"), ("model", "model"))

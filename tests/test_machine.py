@@ -46,6 +46,15 @@ def test_cpu_model_names_family_model_and_flags_of_the_first_processor(tmp_path)
     bare.write_text("model name\t: Some CPU\n")
     assert cpu_model(str(bare)) == "Some CPU"
     assert cpu_model(str(tmp_path / "missing")) == (platform.processor() or "unknown")
+    # an Arm CPU (a Graviton3's first block): no model name, so its implementer and part numbers, and its units
+    arm = tmp_path / "arm"
+    arm.write_text(
+        "processor\t: 0\nBogoMIPS\t: 2100.00\nFeatures\t: fp asimd evtstrm aes sve asimddp i8mm bf16 rng\n"
+        "CPU implementer\t: 0x41\nCPU architecture: 8\nCPU variant\t: 0x1\nCPU part\t: 0xd40\n\nprocessor\t: 1\n"
+    )
+    assert cpu_model(str(arm)) == "Arm CPU (implementer 0x41, part 0xd40, asimd sve bf16 i8mm)"
+    arm.write_text("processor\t: 0\nFeatures\t: fp\nCPU implementer\t: 0x41\nCPU part\t: 0xd03\n")
+    assert cpu_model(str(arm)) == "Arm CPU (implementer 0x41, part 0xd03, no asimd)"
 
 
 def test_cpu_model_of_this_machine_names_its_family():
@@ -75,16 +84,18 @@ def _run(tmp_path, name, cpus, utc="2026-12-21T00:00:00Z"):
 def test_machines_report_counts_runs_per_cpu_with_commas_in_the_name(tmp_path):
     new, old = "AMD EPYC (family 25, model 17, avx2 avx512f avx512_bf16)", "AMD EPYC (family 23, model 49, avx2)"
     xeon = "Intel(R) Xeon(R) Platinum 8481C"  # a bare name with brackets: still "family not recorded"
+    arm = "Arm CPU (implementer 0x41, part 0xd40, asimd sve bf16 i8mm)"  # recorded in full: no such note
     groups = {("SAC", "-"): [_run(tmp_path, "a", [(0, new, False)]),
                              _run(tmp_path, "b", [(0, old, False), (100, new, False)]),
                              _run(tmp_path, "c", [(0, "AMD EPYC", True)]),
-                             _run(tmp_path, "d", [(0, xeon, True)], utc="2026-12-21T20:00:00Z")]}  # fmt: skip
+                             _run(tmp_path, "d", [(0, xeon, True)], utc="2026-12-21T20:00:00Z"),
+                             _run(tmp_path, "e", [(0, arm, False)])]}  # fmt: skip
     out = tmp_path / "report"
     out.mkdir()
     summary = write_machines(groups, out)
     bare = "AMD EPYC (family not recorded) (bf16 by the CPU flags, not measured)"
     intel = f"{xeon} (family not recorded) (bf16 matmul hardware)"
-    assert summary == f"machines: {old} (1 runs), {new} (2 runs), {bare} (1 runs), {intel} (1 runs)\n"
+    assert summary == f"machines: {old} (1 runs), {new} (2 runs), {bare} (1 runs), {arm} (1 runs), {intel} (1 runs)\n"
     md = (out / "machines.md").read_text()
     assert f"| b | SAC | {old}, 2 cores: steps 0–100; {new}, 2 cores: steps 100–200 |" in md
     assert f"| c | SAC | {bare}, 2 cores: steps 0–200 |" in md

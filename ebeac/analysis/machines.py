@@ -18,11 +18,12 @@ BF16_MEASURED_SINCE = "2026-12-21T18:33:07Z"
 """Rows of ``machines.csv`` from before this time (commit 647400e) took ``bf16_matmul`` from the CPU's flags, which
 said True on an AMD EPYC whose ``medium`` precision takes no bf16 inputs (family 25, model 17); later rows measure
 it (:func:`ebeac.machine.bf16_matmul_hardware`)."""
-_FAMILY = re.compile(r"\(family \d+")
+_FAMILY = re.compile(r"\((family \d+|implementer )")  # x86: family and model; Arm: implementer and part
 
 
 def _machine(row: dict[str, str]) -> str:
-    """A ``machines.csv`` row's CPU, as the report names it. Rows without the CPU's family and model (written before
+    """A ``machines.csv`` row's CPU, as the report names it. Rows without the CPU's family and model (or an Arm CPU's
+    implementer and part; written before
     2026-12-21 19:51 UTC, or on a CPU whose ``/proc/cpuinfo`` has none) say so. bf16 matmul hardware is marked, as
     read off the flags in rows from before :data:`BF16_MEASURED_SINCE`."""
     cpu = row["cpu"] if _FAMILY.search(row["cpu"]) or row["cpu"] == "unknown" else f"{row['cpu']} (family not recorded)"

@@ -81,6 +81,40 @@ def test_permutation_p_value_matches_scipys_exact_mann_whitney_test():
     assert abs(permutation_p_value(x, y, n_max=20_000) - exact) < 0.01
 
 
+def test_permutation_p_value_with_ties_matches_the_direct_enumeration_of_u():
+    """Success rates tie often (tenths). Against the definition itself: every relabelling's U summed pair by pair
+    (wins[i, j] over labelled-X i and labelled-Y j, ties ½), exactly and with the same Monte-Carlo draws."""
+    import itertools
+    import math
+
+    from ebeac.analysis.stats import permutation_p_value
+
+    def direct(x, y, n_max=200_000, seed=0):
+        pooled, n = np.concatenate([x, y]), len(x)
+        wins = (pooled[:, None] > pooled[None, :]) + 0.5 * (pooled[:, None] == pooled[None, :])
+
+        def u(idx):
+            mask = np.zeros(pooled.size, bool)
+            mask[list(idx)] = True
+            return wins[np.ix_(mask, ~mask)].sum()
+
+        observed = u(range(n))
+        if math.comb(pooled.size, n) <= n_max:
+            values = [u(c) for c in itertools.combinations(range(pooled.size), n)]
+            return np.mean(np.asarray(values) >= observed - 1e-9)
+        rng = np.random.default_rng(seed)
+        values = [u(rng.permutation(pooled.size)[:n]) for _ in range(n_max)]
+        return (1 + np.sum(np.asarray(values) >= observed - 1e-9)) / (1 + n_max)
+
+    rng = np.random.default_rng(7)
+    for nx, ny in ((3, 3), (5, 10), (10, 10), (7, 4)):
+        x, y = rng.choice([0.0, 0.1, 0.5, 1.0], nx), rng.choice([0.0, 0.1, 0.2, 1.0], ny)
+        assert_allclose(permutation_p_value(x, y), direct(x, y), rtol=0, atol=1e-12, err_msg=f"{x} {y}")
+    x, y = rng.choice([0.0, 0.3, 0.6], 9), rng.choice([0.0, 0.3, 1.0], 9)  # 48620 splits: Monte Carlo below that
+    assert_allclose(permutation_p_value(x, y, n_max=3000, seed=5), direct(x, y, 3000, 5), rtol=0, atol=1e-12)
+    assert permutation_p_value([0.5] * 4, [0.5] * 4) == 1.0  # all tied: every relabelling's U equals the observed
+
+
 def test_two_sample_bootstrap_ci_of_a_mean_difference_matches_the_normal_interval():
     from ebeac.analysis.stats import two_sample_bootstrap_ci
 

@@ -181,6 +181,8 @@ def test_families_in_every_run_or_none_are_held_fixed_and_the_varying_one_is_the
             where = "in every run" if fam in ("distance", "alignment", "grasp") else "in no run"
             assert rows[fam, est]["held_fixed"] == where and rows[fam, est]["estimate"] == "", (fam, est)
     assert rows["com", "shapley"]["shapley_weight_observed"] == "1.0000"  # both coalitions observed
+    counts = {fam: (rows[fam, "ols"]["sets_with"], rows[fam, "ols"]["sets_without"]) for fam in fams}
+    assert counts["com"] == ("1", "1") and counts["grasp"] == ("2", "0") and counts["plan"] == ("0", "2"), counts
     md = (out / "families.md").read_text()
     assert "2 per (algorithm, env id) = families that vary × 2 estimators" in md
     assert "**Held fixed**, their effects not identified: distance, alignment, grasp in every run; " in md
@@ -191,4 +193,18 @@ def test_families_in_every_run_or_none_are_held_fixed_and_the_varying_one_is_the
         write_run(tmp_path / "collinear", f"{h.replace(',', '+')}-s0", "ebeac", [0.0, 0.5], h, total_steps=2000)
     assert report_main([str(tmp_path / "collinear"), "--out", str(tmp_path / "out2")]) == 0
     md = (tmp_path / "out2" / "families.md").read_text()
-    assert "**The design is rank-deficient**" in md and "plan, reachability in no run" not in md
+    assert "**The design is rank-deficient**" in md
+    assert "Held fixed**, their effects not identified: distance in every run; alignment, grasp, com in no run." in md
+    with open(tmp_path / "out2" / "families.csv") as f:
+        rows = {(r["family"], r["estimator"]): r for r in csv.DictReader(f)}
+    assert all(rows[fam, est]["estimate"] == "" for fam in fams for est in ("ols", "shapley"))
+    assert rows["plan", "ols"]["held_fixed"] == "" and rows["com", "ols"]["held_fixed"] == "in no run"
+    # an env id whose runs all share one set (v1 here, beside v0's two sets): said so, nothing estimated
+    solo = tmp_path / "solo"
+    for h, env in (("distance", "v0"), ("distance,grasp", "v0"), ("grasp,distance", "v1")):
+        write_run(solo, f"{env}-{h.replace(',', '+')}-s0", "ebeac", [0.0, 0.5], h, f"drake_env/PickAndLift-{env}",
+                  total_steps=2000)  # fmt: skip
+    assert report_main([str(solo), "--out", str(tmp_path / "out3")]) == 0
+    md = (tmp_path / "out3" / "families.md").read_text()
+    v1 = md[md.index("on drake_env/PickAndLift-v1") :]
+    assert "No family varies in this pool" in v1 and "×0" not in md and "**Comparisons**: 2 per" in md

@@ -113,6 +113,11 @@ def test_permutation_p_value_with_ties_matches_the_direct_enumeration_of_u():
     x, y = rng.choice([0.0, 0.3, 0.6], 9), rng.choice([0.0, 0.3, 1.0], 9)  # 48620 splits: Monte Carlo below that
     assert_allclose(permutation_p_value(x, y, n_max=3000, seed=5), direct(x, y, 3000, 5), rtol=0, atol=1e-12)
     assert permutation_p_value([0.5] * 4, [0.5] * 4) == 1.0  # all tied: every relabelling's U equals the observed
+    # a NaN (a run with no finite outcome) beats, ties and loses to nothing: as the pair-by-pair sum has it
+    for x, y in (([0.9, np.nan, 0.8], [0.1, 0.2, 0.3]), ([np.nan, 0.5, 0.5, 1.0], [np.nan, np.nan, 0.5, 0.0, 0.2])):
+        x, y = np.array(x), np.array(y)
+        assert_allclose(permutation_p_value(x, y), direct(x, y), rtol=0, atol=1e-12, err_msg=f"{x} {y}")
+        assert_allclose(permutation_p_value(x, y, n_max=5, seed=2), direct(x, y, 5, 2), rtol=0, atol=1e-12)
 
 
 def test_two_sample_bootstrap_ci_of_a_mean_difference_matches_the_normal_interval():

@@ -123,7 +123,9 @@ def test_v1_scripts_analyse_the_planned_trials(layout):
 
 
 def test_v1_scripts_wait_for_every_planned_trial(layout, tmp_path):
-    """With one planned trial cut short each script exits 1 naming it, and writes no analysis."""
+    """With one planned trial cut short each script exits 1 naming it, and writes no analysis. The cut trial's
+    ``trial.json`` still says finished: the scripts go by the metrics reaching the budget (``ebeac.analysis.planned``),
+    which is what a copied, unfinished trial shows."""
     root = tmp_path / "cut"
     for path in [*layout.glob("results/**/make.sh"), *layout.glob("results/**/trials")]:
         copy = shutil.copy if path.is_file() else shutil.copytree

@@ -11,17 +11,19 @@ Estimators, per (label, env id), for every registered family f (``heuristics.ava
 1. **OLS**: outcome = b_0 + Σ_f b_f·[f in the run's set] + error, one row per run; b_f is the change in mean success
    from adding f with the other families held fixed, if the effects add up.
 2. **Shapley values** of the game v(S) = mean outcome of the runs with set S. A set needs at least one family, so
-   v(∅) is never observed, and an ablation observes few of the 2^F coalitions: a missing v(S) is imputed by the
-   OLS fit, b_0 + Σ_{f in S} b_f (the additive model). On an additive game the Shapley value of f is b_f; the two
-   estimators differ only where observed coalitions depart from additivity. ``shapley_weight_observed`` is the
-   share of f's Shapley weight on marginal contributions v(S ∪ f) − v(S) whose two coalitions are both observed.
+   v(∅) is never observed (unless families are held fixed, below), and an ablation observes few of the 2^F
+   coalitions: a missing v(S) is imputed by the OLS fit, b_0 + Σ_{f in S} b_f (the additive model). On an additive
+   game the Shapley value of f is b_f; the two estimators differ only where observed coalitions depart from
+   additivity. ``shapley_weight_observed`` is the share of f's Shapley weight on marginal contributions
+   v(S ∪ f) − v(S) whose two coalitions are both observed.
 
 Families held fixed. A family present in every run of a pool (or in none) has a column equal to the intercept (or
 zero), so its effect is not identified. It is held fixed: both estimators run over the families that vary, the game
 being v(T) = mean outcome of the runs with set T ∪ P (P: the families in every run), and the fixed ones are reported
 as not identified. A pool of two sets that differ by one family f (OffCentreLift-v1's default set and default +
 ``com``) thus gives b_f = φ_f = the difference of the two sets' mean outcomes. Families that vary but always together
-(collinear) still leave the design rank-deficient: then neither estimator is computed.
+(collinear) still leave the design rank-deficient: then neither estimator is computed; so does a pool where no family
+varies (one set).
 
 Bootstrap. Percentile intervals over :data:`N_BOOT` resamples (seed :data:`SEED`) of the runs **within each
 heuristic set** (stratified by set; "by run", not "by set"). Why: the sets are the experiment's design, chosen, not
@@ -29,7 +31,8 @@ drawn from a population of sets; the variation to capture is between seeds of a 
 drop coalitions from most resamples (with 14 sets, about 5 are left out of each), leaving families unidentified
 and v(S) undefined. Stratifying keeps every set's run count, so the design matrix is the same in every resample.
 A set with n runs understates its seed variance by the factor (n − 1)/n (2/3 at 3 seeds), and a set of one run
-adds none. Intervals are given at 95% and Bonferroni-adjusted for the F × 2 estimates of one (label, env id).
+adds none. Intervals are given at 95% and Bonferroni-adjusted for the F × 2 estimates of one (label, env id), F
+being the number of families that vary there.
 """
 
 from __future__ import annotations
@@ -167,9 +170,10 @@ def family_rows(groups, n_boot: int = N_BOOT, seed: int = SEED) -> tuple[list[di
         varying = [k for k in range(len(valid)) if k not in fixed]
         reduced = np.array([sum(1 << j for j, k in enumerate(varying) if m >> k & 1) for m in masks], dtype=np.int64)
         model = FamilyModel(reduced, [v for _, v in pool], len(varying))
-        point = model.estimate(model.y[None, :])
+        point = model.estimate(model.y[None, :]) if varying else {}  # one set only: nothing to estimate
         boot = model.estimate(model.resample(n_boot, seed)) if point else {}
         m = len(varying) * len(ESTIMATORS)
+        full = sorted(set(masks.tolist()))  # the sets observed, as masks over every family
         shares = observed_weight(len(varying), set(model.sets))
         for k, family in enumerate(valid):
             with_f = (masks >> k & 1).astype(bool)
@@ -187,8 +191,8 @@ def family_rows(groups, n_boot: int = N_BOOT, seed: int = SEED) -> tuple[list[di
                 row.update({
                     "runs_with": int(with_f.sum()),
                     "runs_without": int((~with_f).sum()),
-                    "sets_with": sum(1 for s in model.sets if s >> k & 1),
-                    "sets_without": sum(1 for s in model.sets if not s >> k & 1),
+                    "sets_with": sum(1 for s in full if s >> k & 1),
+                    "sets_without": sum(1 for s in full if not s >> k & 1),
                     "shapley_weight_observed": f"{shares[j]:.4f}" if est == "shapley" and j is not None else "",
                     "held_fixed": fixed.get(k, ""),
                 })  # fmt: skip
@@ -221,6 +225,9 @@ def _section(summary: dict, rows: list[dict]) -> list[str]:
     lines = [f"## {label} on {env}", "",
              f"{model.y.size} runs in {len(model.sets)} heuristic sets; outcome: {METRIC_TEXT[ABLATION_METRIC]} of "
              "π_s, one value per run.", ""]  # fmt: skip
+    if not varying:
+        return lines + ["No family varies in this pool (every run has the same heuristic set): nothing to estimate.",
+                        ""]  # fmt: skip
     if fixed:
         held = [f"{', '.join(valid[k] for k in sorted(fixed) if fixed[k] == where)} {where}"
                 for where in ("in every run", "in no run") if where in fixed.values()]  # fmt: skip
@@ -241,7 +248,8 @@ def _section(summary: dict, rows: list[dict]) -> list[str]:
     empty = (f"v(∅) is observed (the set {_set_name(0, valid, fixed, varying)})" if 0 in observed else
              f"v(∅) is never observed (a set needs a family) and is the intercept b_0 = {b[0]:.3f}")  # fmt: skip
     lines += [f"Missing coalitions are imputed by the OLS (additive) fit; {empty}. Efficiency check: Σ Shapley = "
-              f"{point['shapley'][0].sum():.3f} = v(all) − v(∅) = {v[-1]:.3f} − {v[0]:.3f}.", ""]  # fmt: skip
+              f"{point['shapley'][0].sum():.3f} = v({_set_name((1 << f) - 1, valid, fixed, varying)}) − v(∅) = "
+              f"{v[-1]:.3f} − {v[0]:.3f}.", ""]  # fmt: skip
     by = {(r["family"], r["estimator"]): r for r in rows if r["algorithm"] == label and r["env_id"] == env}
     table = [{
         "family": fam,
@@ -269,7 +277,7 @@ def write_families(groups, out: Path, n_boot: int = N_BOOT, seed: int = SEED) ->
         remove_stale(out, ("families.md", "families.csv"))
         return ""
     write_rows(rows, out, "families")
-    ms = sorted({s["m"] for s in summaries})
+    ms = sorted({s["m"] for s in summaries if s["m"]}) or [0]
     lines = [
         "# Which heuristic families matter",
         "",

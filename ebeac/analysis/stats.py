@@ -70,17 +70,26 @@ def permutation_p_value(x, y, n_max: int = 200_000, seed: int = 0) -> float:
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     pooled, n = np.concatenate([x, y]), x.size
     wins = (pooled[:, None] > pooled[None, :]) + 0.5 * (pooled[:, None] == pooled[None, :])  # wins[i, j]: i beats j
-    # U of the runs labelled X (a set M of n) = Σ_{i∈M, j∉M} wins[i, j] = Σ_{i∈M} r_i − n²/2, r being wins' row sums:
-    # within M every pair's two wins add up to 1 and each run ties itself (½), so Σ_{i,j∈M} wins[i, j] = n²/2.
-    # Every term is a multiple of ½, so the sums are exact (tests/test_stats.py checks it against the direct sum).
+    # U of the runs labelled X (a set M of n) = Σ_{i∈M, j∉M} wins[i, j] = Σ_{i∈M} r_i − Σ_{i,j∈M} wins[i, j], r being
+    # wins' row sums. Without NaN, within M every pair's two wins add up to 1 and each run ties itself (½), so the last
+    # sum is n²/2 for every M. A NaN beats nothing, ties nothing (itself neither) and so is beaten by nothing: then the
+    # last sum is computed per relabelling. Every term is a multiple of ½, so the sums are exact (tests/test_stats.py
+    # checks them against the pair-by-pair sum).
     r = wins.sum(axis=1)
-    observed = float(r[:n].sum()) - n * n / 2 - 1e-9
+
+    def u(idx: np.ndarray) -> np.ndarray:  # idx: (K, n) labellings -> their U
+        if not np.isnan(pooled).any():
+            return r[idx].sum(axis=1) - n * n / 2
+        return np.concatenate([r[c].sum(axis=1) - wins[c[:, :, None], c[:, None, :]].sum(axis=(1, 2))
+                               for c in np.array_split(idx, max(1, idx.shape[0] // 10_000))])  # fmt: skip
+
+    observed = float(u(np.arange(n)[None, :])[0]) - 1e-9
     if math.comb(pooled.size, n) <= n_max:
         count = math.comb(pooled.size, n)
         splits = itertools.chain.from_iterable(itertools.combinations(range(pooled.size), n))
-        values = r[np.fromiter(splits, dtype=np.int64, count=count * n).reshape(count, n)].sum(axis=1) - n * n / 2
+        values = u(np.fromiter(splits, dtype=np.int64, count=count * n).reshape(count, n))
     else:  # Monte Carlo: (1 + hits) / (1 + draws), never 0 (the observed labelling counts as one draw)
         rng = np.random.default_rng(seed)
-        values = np.array([r[rng.permutation(pooled.size)[:n]].sum() for _ in range(n_max)]) - n * n / 2
+        values = u(np.array([rng.permutation(pooled.size)[:n] for _ in range(n_max)]).reshape(n_max, n))
         return float((1 + np.sum(values >= observed)) / (1 + n_max))
     return float(np.mean(np.asarray(values) >= observed))

@@ -122,6 +122,8 @@ def compare(algos=ALGOS, path: Path = RECORDING) -> dict[str, dict[str, float]]:
             excess, abs_dev, rel_dev, worst_key = -np.inf, 0.0, 0.0, ""
             for key, values in recorded.items():
                 ref, got = np.asarray(values[:updates]), np.asarray(new[key])
+                # the recording is finite everywhere; a NaN would pass every comparison below (nan > x is False)
+                assert np.isfinite(got).all() and got.shape == ref.shape, (algo, name, key, got)
                 diff = np.abs(got - ref)
                 e = float(np.max(diff - ATOL - RTOL * np.abs(ref)))
                 if e > excess:

@@ -412,9 +412,18 @@ def test_the_run_lock_is_released_on_errors_and_garbage_collection_and_not_inher
     import gc
 
     run_dir = tmp_path / "run"
-    with pytest.raises(Exception, match="FrozenLake"):  # fails after taking the lock (a Discrete observation)
+    with pytest.raises(Exception, match="FrozenLake"):  # an env that cannot work fails before the folder is made
         Trainer(TrainConfig(algo="sac", env_id="FrozenLake-v1", run_dir=str(run_dir), progress=False))
-    assert _train(tmp_path, "run", "--total-steps", "60")[0] == 0  # the folder is free again
+    assert not run_dir.exists()
+    # a failure after taking the lock (the folder already holds a run): the lock goes with it
+    held = tmp_path / "held"
+    (held / "checkpoints").mkdir(parents=True)
+    (held / "checkpoints" / checkpoint.STATE_FILE).write_bytes(b"")
+    with pytest.raises(Exception, match="already holds a run"):
+        Trainer(TrainConfig(algo="sac", env_id="drake_env/Reach-v0", run_dir=str(held), progress=False))
+    assert (held / ".lock").is_file()  # it was taken (the file stays; the flock goes)
+    rundir.RunDirLock(held).release()  # and released: taking it again does not raise RunDirInUse
+    assert _train(tmp_path, "run", "--total-steps", "60")[0] == 0
     trainer = Trainer.resume(run_dir, overrides={"progress": False})
     fd = trainer.lock.fd
     pid = os.fork()

@@ -251,6 +251,7 @@ def test_medium_matmul_precision_stays_near_the_recording():
             new = loss_regression.run_updates(algo, 20, torch.float32)
             for key, values in recording[algo].items():
                 ref, got = np.asarray(values[:20]), np.asarray(new[key])
+                assert np.isfinite(got).all(), (algo, key, got)  # max() over a NaN depends on the order
                 worst[f"{algo}/{key}"] = float(np.max(np.abs(got - ref)) / (np.max(np.abs(ref)) + 1e-3))
     finally:
         torch.set_float32_matmul_precision(previous)

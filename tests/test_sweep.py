@@ -283,15 +283,16 @@ def _fake_run(root, name, algo, returns, successes, episodes, epsilon=0.1, heuri
 
 def test_report_numbers_are_the_iqm_of_the_seeds(tmp_path, capsys):
     finals = [0.0, 0.2, 0.6, 0.8, 1.0]
+    reach2 = [20, 21, 25, 26, 90]  # skewed: IQM 24, median 25, mean 36.4 (each aggregate gives another number)
     for k, final in enumerate(finals):
-        _fake_run(tmp_path, f"ebeac-s{k}", "ebeac", [-5.0, 10.0 + k, 150.0], [0.0, 0.1, final], [10, 20 + k, 30])
+        _fake_run(tmp_path, f"ebeac-s{k}", "ebeac", [-5.0, 10.0 + k, 150.0], [0.0, 0.1, final], [10, reach2[k], 200])
     out = tmp_path / "out"
     assert report_main([str(tmp_path), "--out", str(out)]) == 0
     with open(out / "table.csv") as f:
         (row,) = list(csv.DictReader(f))
     assert row["seeds"] == "5" and row["range2_reached"] == "5/5" and row["range3_reached"] == "5/5"
     assert row["final_success_iqm_ci95"].startswith(f"{iqm(np.array(finals)):.2f} [")
-    assert row["episodes_to_range2_iqm_ci95"].startswith(f"{iqm(np.array([20.0, 21, 22, 23, 24])):.0f} [")
+    assert iqm(np.array(reach2, float)) == 24.0 and row["episodes_to_range2_iqm_ci95"].startswith("24 [")
     metrics = {"episodes": np.array([10.0, 20, 30]), "eval_headline_return": np.array([-1.0, -0.5, -0.1])}
     run = Run(tmp_path, {"algo": "sac"}, metrics, None)
     assert np.isnan(episodes_to_reach(run, 0.0))
@@ -542,7 +543,9 @@ def test_sweep_runs_on_an_existing_cluster_given_its_address(tmp_path, capsys):
         assert sweep_main([*args, "--address", f"127.0.0.1:{port}"]) == 0
         assert _statuses(sweep_dir) == {"sac-s0": "finished"}
         # the trial ran inside the cluster's worker processes, not in a Ray instance of our own
-        assert list((temp_dir).glob("session_*/logs")), "no session of the started cluster"
+        # (a worker of that cluster logged the task: Ray heads its worker logs with the task's name)
+        workers = list(temp_dir.glob("session_*/logs/worker-*"))
+        assert any("run_trial" in p.read_text(errors="replace") for p in workers), [p.name for p in workers]
         rows = list(csv.DictReader(open(sweep_dir / "sac-s0" / "metrics.csv")))
         assert int(float(rows[-1]["env_steps"])) == 300
     finally:

@@ -45,6 +45,7 @@ def test_seeded_rollouts_are_deterministic(env):
         return np.stack(out)
 
     np.testing.assert_array_equal(rollout(4), rollout(4))
+    assert not np.array_equal(rollout(4)[0], rollout(5)[0])  # the seed draws the episode's start
 
 
 def test_layout_has_per_object_slices_and_docstring_sections(env):
@@ -71,7 +72,6 @@ def test_pick_and_lift_v1_starts_where_v0_does():
 
 def test_pick_and_place_v2_is_v1_plus_two_observed_vectors_and_its_reward():
     from drake_env.scripted import Expert
-    from drake_env.tasks_v2.pick_and_place import CARRY_REWARD, HELD_REWARD
 
     v1, v2 = gym.make("drake_env/PickAndPlace-v1"), gym.make("drake_env/PickAndPlace-v2")
     L = v2.unwrapped.observation_layout
@@ -89,7 +89,8 @@ def test_pick_and_place_v2_is_v1_plus_two_observed_vectors_and_its_reward():
         if i2["is_grasped"] and not i2["is_placed"]:
             held += 1
             d = i2["cube_to_goal_m"]
-            assert r2 == pytest.approx(HELD_REWARD + CARRY_REWARD * (1 - math.tanh(5 * d)), abs=1e-6)  # float32 r
+            # written out, not imported: PickAndPlace-v2's registered reward (0.25 + 0.65 (1 - tanh 5d)) stays as it is
+            assert r2 == pytest.approx(0.25 + 0.65 * (1 - math.tanh(5 * d)), abs=1e-6)  # float32 r
             assert r1 == pytest.approx(0.5 + 0.4 * (1 - math.tanh(5 * d)), abs=1e-6)
         else:
             assert r1 == r2  # reaching, placing and the success bonus are paid the same

@@ -419,10 +419,13 @@ def test_the_run_lock_is_released_on_errors_and_garbage_collection_and_not_inher
     held = tmp_path / "held"
     (held / "checkpoints").mkdir(parents=True)
     (held / "checkpoints" / checkpoint.STATE_FILE).write_bytes(b"")
-    with pytest.raises(Exception, match="already holds a run"):
+    with pytest.raises(Exception, match="already holds a run") as failure:
         Trainer(TrainConfig(algo="sac", env_id="drake_env/Reach-v0", run_dir=str(held), progress=False))
     assert (held / ".lock").is_file()  # it was taken (the file stays; the flock goes)
-    rundir.RunDirLock(held).release()  # and released: taking it again does not raise RunDirInUse
+    # released by the error path itself: the traceback kept in `failure` keeps the half-built Trainer (and so its
+    # lock object) alive, so garbage collection cannot be what frees it here
+    rundir.RunDirLock(held).release()  # taking it again does not raise RunDirInUse
+    del failure
     assert _train(tmp_path, "run", "--total-steps", "60")[0] == 0
     trainer = Trainer.resume(run_dir, overrides={"progress": False})
     fd = trainer.lock.fd

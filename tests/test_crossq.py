@@ -49,24 +49,26 @@ def test_batch_renorm_normalises_a_batch_and_tracks_running_statistics():
 
 
 def test_batch_renorm_after_warm_up_corrects_by_r_and_d_with_their_clips():
-    """Past the warm-up (every CrossQ run's last 200k of 300k updates): x̂ = (x − μ_B)/σ_B · r + d against numpy, with
-    r = clip(σ_B/σ, 1/3, 3) and d = clip((μ_B − μ)/σ, −5, 5); the third column hits both clips (r = 0.1 → 1/3,
-    d = −9.5 → −5), the second neither (r = 0.5, d = 0.3)."""
-    norm = BatchRenorm(3)
+    """After ``BRN_WARMUP_UPDATES`` training calls: x̂ = (x − μ_B)/σ_B · r + d against numpy, with
+    r = clip(σ_B/σ, 1/3, 3) and d = clip((μ_B − μ)/σ, −5, 5). The second column hits no clip (r = 0.5, d = 0.3), the
+    third both lower ones (r = 0.1 → 1/3, d = −9.5 → −5), the fourth both upper ones (r ≈ 9.5 → 3, d ≈ 9.5 → 5)."""
+    norm = BatchRenorm(4)
+    mean, var = np.array([0.0, -2.0, 10.0, 0.0]), np.array([1.0, 100.0, 1.0, 0.01])
     with torch.no_grad():
         norm.steps.fill_(BRN_WARMUP_UPDATES)
-        norm.mean.copy_(torch.tensor([[[0.0, -2.0, 10.0]]]))
-        norm.var.copy_(torch.tensor([[[1.0, 100.0, 1.0]]]))
+        norm.mean.copy_(torch.tensor(mean, dtype=torch.float32).view(1, 1, 4))
+        norm.var.copy_(torch.tensor(var, dtype=torch.float32).view(1, 1, 4))
     rng = np.random.default_rng(0)
-    z = rng.normal(size=(256, 3))
+    z = rng.normal(size=(256, 4))
     z = (z - z.mean(0)) / z.std(0)  # exactly mean 0, std 1 per column
-    x = z * np.array([1.0, 5.0, 0.1]) + np.array([0.5, 1.0, 0.5])
+    x = z * np.array([1.0, 5.0, 0.1, 1.0]) + np.array([0.5, 1.0, 0.5, 1.0])
     y = norm(torch.tensor(x, dtype=torch.float32), train=True).detach().numpy()
-    mean, var, eps = np.array([0.0, -2.0, 10.0]), np.array([1.0, 100.0, 1.0]), norm.eps
+    eps = norm.eps
     std_b, std = np.sqrt(x.var(0) + eps), np.sqrt(var + eps)
     r, d = np.clip(std_b / std, 1 / 3, 3), np.clip((x.mean(0) - mean) / std, -5, 5)
-    assert_allclose(r, [np.sqrt(1 + eps) / np.sqrt(1 + eps), np.sqrt(25 + eps) / np.sqrt(100 + eps), 1 / 3], rtol=1e-6)
-    assert_allclose(d[1:], [3 / np.sqrt(100 + eps), -5.0], rtol=1e-6)
+    assert_allclose(r, [1.0, np.sqrt(25 + eps) / np.sqrt(100 + eps), 1 / 3, 3.0], rtol=1e-6)
+    assert_allclose(d[1:], [3 / np.sqrt(100 + eps), -5.0, 5.0], rtol=1e-6)
+    assert std_b[3] / std[3] > 9 and (x.mean(0)[3] - mean[3]) / std[3] > 9  # the upper clips are needed
     assert_allclose(y, (x - x.mean(0)) / std_b * r + d, rtol=1e-4, atol=1e-5)
     # the plain batch normalisation of the warm-up would differ by far more than that
     assert np.abs(y - (x - x.mean(0)) / std_b).max() > 1.0

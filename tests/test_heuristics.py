@@ -449,17 +449,18 @@ def test_wrapper_in_vector_envs(kin, vector_cls):
     try:
         hs = HeuristicSet.parse("distance,grasp", kin)
         obs, _ = venv.reset(seed=[0, 1])
+        venv.action_space.seed(0)
         assert obs["state"].shape == (2, 39) and obs["heuristic"].shape == (2, hs.dim)
         ends = 0
         for _ in range(7):  # crosses the 5-step time limit: autoreset
             obs, _, _, truncated, info = venv.step(venv.action_space.sample())
             assert_allclose(obs["heuristic"], hs(obs["state"]), atol=1e-6)
             assert np.all(obs["heuristic"] >= hs.low) and np.all(obs["heuristic"] <= hs.high)
-            if truncated.any():
-                ends += int(truncated.sum())
-                final = info["final_obs"][int(np.flatnonzero(truncated)[0])]
+            for i in np.flatnonzero(truncated):
+                ends += 1
+                final = info["final_obs"][int(i)]
                 assert set(final) == {"state", "heuristic"}
                 assert_allclose(final["heuristic"], hs(final["state"]), atol=1e-6)
-        assert ends == 2  # both envs hit the limit once (step 5), so the final-observation check ran
+        assert ends == 2  # both envs hit the limit once (step 5), so each one's final observation was checked
     finally:
         venv.close()

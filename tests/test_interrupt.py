@@ -197,23 +197,36 @@ def test_close_closes_every_part_even_when_one_fails():
 _TRAIN = [sys.executable, "-c", "import sys; from ebeac.run.cli import main; sys.exit(main())"]
 
 
-def _cli(run_dir, *extra):
-    args = ["--algo", "sac", "--env", "Pendulum-v1", "--total-steps", "1200", "--eval-every", "600"]
+def _cli(run_dir, *extra, total_steps=1200):
+    args = ["--algo", "sac", "--env", "Pendulum-v1", "--total-steps", str(total_steps), "--eval-every", "600"]
     args += ["--learning-starts", "100", "--hidden", "16", "--batch-size", "16", "--eval-episodes", "1"]
     args += ["--no-progress", "--no-tensorboard", "--run-dir", str(run_dir), *extra]
     return [*_TRAIN, *args]
 
 
+def _metrics_rows(run_dir) -> int:
+    try:
+        with open(run_dir / "metrics.csv") as f:
+            return len(list(csv.DictReader(f)))
+    except (FileNotFoundError, csv.Error):
+        return 0
+
+
 @pytest.mark.parametrize("signum,seed", [(signal.SIGINT, 0), (signal.SIGTERM, 1)])
 def test_ebeac_train_interrupted_at_a_random_moment_says_how_to_resume(tmp_path, signum, seed):
-    """The command line, stopped by a signal at a random moment of its first segment: no traceback, one line with
-    the step and the resume command, exit status 128 + signal, a checkpoint at that step; the resume command given
-    finishes the run with one metrics row per evaluation."""
+    """The command line, stopped by a signal at a random moment of its training, after its first evaluation (so
+    mid-run on any machine, a loaded one included; the stop before any step is the next test's): no traceback, one
+    line with the step and the resume command, exit status 128 + signal, a checkpoint at that step; the resume
+    command given finishes the run with one metrics row per evaluation."""
     run_dir = tmp_path / "run"
-    proc = subprocess.Popen(_cli(run_dir), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(_cli(run_dir, total_steps=1800), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.stdout is not None
     assert proc.stdout.readline().startswith("run dir:")  # training starts right after this line
-    time.sleep(random.Random(seed).uniform(0.5, 2.5))
+    deadline = time.monotonic() + 120
+    while _metrics_rows(run_dir) < 1 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run ended before its first evaluation was seen"
+    time.sleep(random.Random(seed).uniform(0.0, 0.3))
     proc.send_signal(signum)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signum, err
@@ -223,7 +236,7 @@ def test_ebeac_train_interrupted_at_a_random_moment_says_how_to_resume(tmp_path,
         f"; resume with: ebeac-train --resume {run_dir}"
     )
     n = int(last.split("env_steps=")[1].split(";")[0])
-    assert 0 <= n <= 1200 and _state(run_dir)["meta"]["env_steps"] == n  # 0 on a loaded machine: before any step
+    assert 600 <= n < 1800 and _state(run_dir)["meta"]["env_steps"] == n  # mid-run, past its first evaluation
     done = subprocess.run(
         [*_TRAIN, "--resume", str(run_dir)],
         capture_output=True,
@@ -232,7 +245,7 @@ def test_ebeac_train_interrupted_at_a_random_moment_says_how_to_resume(tmp_path,
     )
     assert done.returncode == 0, done.stderr
     with open(run_dir / "metrics.csv") as f:
-        assert [int(float(r["env_steps"])) for r in csv.DictReader(f)] == [600, 1200]
+        assert [int(float(r["env_steps"])) for r in csv.DictReader(f)] == [600, 1200, 1800]
 
 
 def test_ebeac_train_stopped_right_after_its_run_dir_line_stops_with_a_checkpoint(tmp_path):

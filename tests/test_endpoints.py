@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from ebeac.analysis import endpoints, learnability
+from ebeac.analysis.compare import PValue
 from tests.fake_runs import write_run
 
 
@@ -80,6 +81,22 @@ def test_endpoint_names_the_arms_present_when_one_is_missing(tmp_path, capsys):
     assert err == "error: no runs of arm 'CrossQ'; arms present: SAC"
 
 
+def test_endpoint_refuses_a_run_without_the_success_column(tmp_path, capsys):
+    for seed in range(2):
+        _run(tmp_path, f"e{seed}", "ebeac", seed, [1.0])
+        _run(tmp_path, f"s{seed}", "sac", seed, [0.0])
+    metrics = tmp_path / "s1" / "metrics.csv"
+    header, *rows = metrics.read_text().splitlines()
+    keep = [i for i, c in enumerate(header.split(",")) if c != "eval_headline_success"]
+    metrics.write_text("\n".join(",".join(line.split(",")[i] for i in keep) for line in [header, *rows]) + "\n")
+    argv = [str(tmp_path), "--compare", "EBE-AC(0.1) with distance", "SAC"]
+    assert endpoints.main([*argv, "mean_success"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and err.endswith("s1: its metrics.csv has no eval_headline_success column, "
+                                                      "which mean_success reads")  # fmt: skip
+    assert endpoints.main([*argv, "range2"]) == 0  # a metric that does not read it
+
+
 def test_learnability_reads_the_first_evaluation_at_the_threshold_within_the_budget(tmp_path, capsys):
     _run(tmp_path, "pnp", "ebeac", 0, [0.0, 0.3, 0.6, 0.9], env="drake_env/PickAndPlace-v1", every=50_000)
     _run(tmp_path, "off", "ebeac", 0, [0.0, 0.1, 0.2, 0.4, 0.9], env="drake_env/OffCentreLift-v1", every=50_000)
@@ -113,4 +130,40 @@ def test_holm_against_its_definition_and_arms_named_by_task_when_pooled(tmp_path
         argv += ["--compare", f"EBE-AC(0.1) with distance on {task}", f"SAC on {task}", "mean_success"]
     assert endpoints.main(argv) == 0
     rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| EBE-AC")]
-    assert len(rows) == 2 and all(r.endswith("| 0.1000 |") for r in rows)  # 2 x 0.05, the same for both
+    assert len(rows) == 2 and all(r.endswith("| 0.100000 |") for r in rows)  # 2 x 0.05, the same for both
+
+
+def _row(p_a: float, p_b: float) -> dict:
+    return {"p_value_a_better": PValue(p_a), "p_value_b_better": PValue(p_b)}
+
+
+def test_verdict_rule_on_the_unrounded_p_values():
+    """Supported: every "A better" p <= 0.05; contradicted: not that, and some "B better" p <= 0.05; else not
+    established. 9238/184756 = 0.0500011 (10 runs against 10) rounds to 0.05 but does not count."""
+    just_above, just_below = 9238 / 184756, 9237 / 184756
+    assert round(just_above, 4) == round(just_below, 4) == 0.05  # what the tables printed before
+    assert endpoints.verdict([_row(just_below, 0.96)]) == "supported"
+    assert endpoints.verdict([_row(just_above, 0.96)]) == "not established"
+    assert endpoints.verdict([_row(0.97, 0.04)]) == "contradicted"
+    assert endpoints.verdict([_row(0.01, 0.99), _row(0.02, 0.99), _row(0.3, 0.8)]) == "not established"
+    assert endpoints.verdict([_row(0.01, 0.99), _row(0.02, 0.99), _row(0.04, 0.97)]) == "supported"
+    assert endpoints.verdict([_row(0.01, 0.99), _row(0.99, 0.01)]) == "contradicted"
+    assert endpoints.verdict([]) == "not established"
+    assert endpoints._p(PValue(just_above)) == "0.050001" and endpoints._p(PValue(just_below)) == "0.049996"
+
+
+def test_verdict_line_under_the_table(tmp_path, capsys):
+    for seed in range(3):  # every EBE-AC run better: p = 1/20 = 0.05, supported; then SAC better: contradicted
+        _run(tmp_path / "a", f"e{seed}", "ebeac", seed, [1.0])
+        _run(tmp_path / "a", f"s{seed}", "sac", seed, [0.0])
+        _run(tmp_path / "b", f"e{seed}", "ebeac", seed, [0.0])
+        _run(tmp_path / "b", f"s{seed}", "sac", seed, [1.0])
+    for folder, expected in (("a", "supported"), ("b", "contradicted")):
+        argv = [str(tmp_path / folder), "--compare", "EBE-AC(0.1) with distance", "SAC", "mean_success"]
+        assert endpoints.main([*argv, "--verdict", "claim X"]) == 0
+        out = capsys.readouterr().out
+        a, b = (1, 0) if expected == "supported" else (0, 1)
+        assert f"Verdict on claim X: **{expected}** ({a} of 1 comparisons have p (A better) <= 0.05, {b} have" in out
+        assert "| 0.050000 | 1.000000 |" in out or "| 1.000000 | 0.050000 |" in out
+        assert endpoints.main(argv) == 0
+        assert "Verdict" not in capsys.readouterr().out

@@ -337,6 +337,34 @@ def test_report_tests_the_papers_claims_seed_against_seed(tmp_path, capsys):
     assert claims == (out / "claims.md").read_text()  # the claims read the default-λ runs only
 
 
+def test_report_partial_claims_over_the_arms_present(tmp_path, capsys):
+    """--partial-claims (issue 20 part 1: SAC and EBE-AC(0.1) only): claims 1 and 2 by the same rule over the
+    comparisons those arms give, claim 3 absent; without the flag no claims.md. A SAC run that never reaches Range 2
+    makes claim 2 not established, as with all four arms."""
+    h = "distance,alignment,grasp"
+    for k in range(3):
+        _fake_run(tmp_path, f"sac-s{k}", "sac", [-5.0, -1.0, 20.0, 50.0], [0, 0, 0.1, 0.2], [10, 20, 30 + k, 40])
+        _fake_run(tmp_path, f"ebeac-s{k}", "ebeac", [5.0, 60.0, 120.0, 130.0], [0, 0.3, 0.9, 0.9], [10 + k, 20, 30, 40],
+                  heuristics=h)  # fmt: skip
+    out = tmp_path / "out"
+    assert report_main([str(tmp_path), "--out", str(out)]) == 0
+    assert not (out / "claims.md").exists()
+    assert report_main([str(tmp_path), "--out", str(out), "--partial-claims"]) == 0
+    with open(out / "claims.csv") as f:
+        rows = [(r["claim"][:2], r["a"], r["b"], float(r["p_value_a_better"])) for r in csv.DictReader(f)]
+    assert rows == [("1.", "EBE-AC(0.1)", "SAC", 0.05), ("2.", "EBE-AC(0.1)", "SAC", 0.05),
+                    ("2.", "EBE-AC(0.1)", "SAC", 0.05)]  # fmt: skip
+    claims = (out / "claims.md").read_text()
+    assert "| 1. EBE-AC reaches Range 2 faster than SAC and DIAYN | **supported** | 1 |" in claims
+    assert "| 2. SAC stalls in Range 2 (reaches it, never Range 3) | **supported** | 2 |" in claims
+    assert "3. EBE-AC(0.2)+DIAYN" not in claims
+    _fake_run(tmp_path, "sac-s3", "sac", [-5.0, -4.0, -3.0, -2.0], [0, 0, 0, 0], [10, 20, 30, 40])
+    assert report_main([str(tmp_path), "--out", str(out), "--partial-claims"]) == 0
+    claims = (out / "claims.md").read_text()
+    assert "| 2. SAC stalls in Range 2 (reaches it, never Range 3) | **not established** | 2 |" in claims
+    assert "SAC reached Range 2 in 3/4 seeds" in claims
+
+
 def test_report_tests_the_claims_at_the_diayn_lambda_asked_for(tmp_path, capsys):
     """--diayn-lambda 0.1: the claims read the DIAYN runs at λ = 0.1 (and only those); the default-λ runs then play
     no part. Here EBE-AC(0.2)+DIAYN at λ = 0.1 beats every other run in final and mean success -> claim 3

@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -78,6 +79,14 @@ def _run(root: Path, script: str, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(["bash", script, *args], cwd=root, env=env, capture_output=True, text=True, timeout=600)
 
 
+VERDICT = re.compile(r"^Verdict on (.+): \*\*(supported|contradicted|not established)\*\* \(", re.M)
+
+
+def _verdicts(path: Path) -> list[tuple[str, str]]:
+    """The ``--verdict`` lines of an endpoints table: (claim, verdict)."""
+    return VERDICT.findall(path.read_text())
+
+
 def _rows(path: Path) -> list[tuple[str, ...]]:
     """The comparison rows of an ``ebeac.analysis.endpoints`` table: (A, B, metric, runs A / B)."""
     lines = [line for line in path.read_text().splitlines() if line.startswith("| ")][1:]  # past the header
@@ -96,6 +105,17 @@ def test_v1_scripts_analyse_the_planned_trials(layout):
     metrics = [r[2].split(",")[0] for r in secondary[:3]]
     assert metrics == ["episodes to Range 2", "episodes to Range 3", "final success"], secondary
     assert {r[3] for r in secondary[3:]} == {"10 / 5"}, secondary
+    assert [c for c, _ in _verdicts(out / "primary.md")] == [
+        "the primary endpoint (EBE-AC(0.1) pi_s better than SAC in mean success)"
+    ]
+    assert _verdicts(out / "secondary.md") == []  # the plan reads the secondary tests by their p only
+    with open(out / "claims.csv") as f:  # claims 1 and 2 by ebeac-report's rule, over the arms of this part
+        assert [(r["claim"][:2], r["a"], r["b"]) for r in csv.DictReader(f)] == [
+            ("1.", "EBE-AC(0.1)", "SAC"), ("2.", "EBE-AC(0.1)", "SAC"), ("2.", "EBE-AC(0.1)", "SAC")
+        ]  # fmt: skip
+    claims = (out / "claims.md").read_text()
+    assert re.search(r"\| 1\. .* \| \*\*(supported|contradicted|not established)\*\* \| 1 \|", claims), claims
+    assert re.search(r"\| 2\. .* \| \*\*(supported|contradicted|not established)\*\* \| 2 \|", claims), claims
     for f in ("profiles.csv", "improvement.csv"):
         assert (out / f).is_file(), sorted(p.name for p in out.iterdir())
     assert len(list((out / "trials").iterdir())) == 25  # 10 + 10 + 5 runs, as planned
@@ -106,6 +126,9 @@ def test_v1_scripts_analyse_the_planned_trials(layout):
     assert [r[:2] + r[3:4] for r in _rows(layout / "results/v1-diayn/primary.md")] == [
         (C, "SAC", "5 / 10"), (C, "DIAYN[λ=0.1]", "5 / 5"), (C, E, "5 / 10")
     ]  # fmt: skip
+    assert [c for c, _ in _verdicts(layout / "results/v1-diayn/primary.md")] == [
+        "claim 3 (EBE-AC(0.2)+DIAYN does best), the primary endpoint"
+    ]
 
     reuse = _run(layout, "results/v1-reuse/make.sh")
     assert reuse.returncode == 0, reuse.stderr[-3000:]
@@ -113,6 +136,11 @@ def test_v1_scripts_analyse_the_planned_trials(layout):
     assert [r[:2] for r in holm] == [
         (f"{E} on PickAndPlace-v4", "SAC on PickAndPlace-v4"), (f"{E} on OffCentreLift-v1", "SAC on OffCentreLift-v1")
     ], holm  # fmt: skip
+    assert [c for c, _ in _verdicts(layout / "results/v1-reuse/primary-holm.md")] == [
+        "the paper's reuse claim (supported: both tasks help, on the unadjusted p)"
+    ]
+    for task in ("pickandplace", "offcentre"):
+        assert len(_verdicts(layout / f"results/v1-reuse/{task}/primary.md")) == 1
     for task, rows in (("pickandplace", 3), ("offcentre", 5)):
         secondary = _rows(layout / f"results/v1-reuse/{task}/secondary.md")
         assert len(secondary) == rows and all(r[3] == "5 / 5" for r in secondary), secondary
@@ -148,3 +176,12 @@ def test_v1_scripts_wait_for_every_planned_trial(layout, tmp_path):
         assert not list(root.glob("results/**/primary*.md")), script
         shutil.rmtree(folder)
         shutil.move(saved, folder)
+    # part 1 waits for CrossQ too: with none of its 5 trials saved yet (the sweeps run it last) nothing is analysed
+    crossq = sorted((root / "results/v1-main/trials").glob("crossq-s*"))
+    assert len(crossq) == 5
+    (root / "gone").mkdir()
+    for folder in crossq:
+        shutil.move(folder, root / "gone" / folder.name)
+    done = _run(root, "results/v1-main/make.sh")
+    assert done.returncode == 1 and "not finished yet: crossq-s0, crossq-s1" in done.stderr, done.stderr[-2000:]
+    assert not list(root.glob("results/**/primary*.md"))

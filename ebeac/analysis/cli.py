@@ -164,10 +164,16 @@ def report_main(argv: list[str] | None = None) -> int:
             help="test the paper's claims with the DIAYN and EBE-AC+DIAYN runs at skill-bonus weight L (labelled "
             "DIAYN[λ=L]); default: the default weight",
         )
+        parser.add_argument(
+            "--partial-claims",
+            action="store_true",
+            help="write claims.md even when only some of the paper's four algorithms are present, each claim over "
+            "the comparisons its present arms give (default: only with all four)",
+        )
 
     def action(groups, out, args):
         print(write_table(table_rows(groups), out), end="")
-        claims = write_claims(groups, out, args.diayn_lambda)
+        claims = write_claims(groups, out, args.diayn_lambda, args.partial_claims)
         extras = (claims, write_ablation(groups, out), write_families(groups, out))
         extras += (write_profiles(groups, out), write_improvement(groups, out), write_machines(groups, out))
         for extra in extras:

@@ -9,8 +9,12 @@ An arm is a group of :func:`ebeac.analysis.runs.group_runs`, named as the report
 or before ``--budget``; ``final_success``; ``range2_train``/``range3_train``: episodes to Range 2/3 on the training
 return, fewer is better). Each row gives both arms' run counts and IQMs, the probability of improvement with its 95%
 bootstrap CI, and the one-sided permutation p-value of "A better than B" (exact: every relabelling, up to 10 runs
-against 10). Runs short of their ``total_steps`` (with ``--budget``: short of it) are left out unless
-``--include-unfinished``; every arm's seeds are listed.
+against 10), printed to 6 decimals (every step of 1/184,756 shows, so no p above 0.05 prints as 0.0500). Runs
+short of their ``total_steps`` (with ``--budget``: short of it) are left out unless ``--include-unfinished``; every
+arm's seeds are listed.
+
+``--verdict CLAIM`` adds the plans' verdict on CLAIM over the call's comparisons, taken on the unrounded p-values
+(:func:`verdict`).
 
 The plans in ``docs/plans/`` name their primary and secondary endpoints as such commands. Nothing here imports
 torch.
@@ -24,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ebeac.analysis.compare import METRIC_TEXT, compare
-from ebeac.analysis.runs import Run, find_runs, finished, group_runs, load_run
+from ebeac.analysis.compare import METRIC_TEXT, compare, exact_p
+from ebeac.analysis.runs import HEADLINE_SUCCESS, Run, find_runs, finished, group_runs, load_run
 
 
 def arm_name(label: str, hset: str, env: str | None = None) -> str:
@@ -85,9 +89,40 @@ def endpoint_rows(arms: dict[str, list[Run]], comparisons: list[tuple[str, str, 
                 raise ValueError(f"no runs of arm {name!r}; arms present: {', '.join(sorted(arms)) or 'none'}")
         if metric not in METRIC_TEXT:
             raise ValueError(f"unknown metric {metric!r}; valid: {', '.join(METRIC_TEXT)}")
+        if metric in ("mean_success", "final_success"):  # else a run without it would count as NaN, silently
+            for run in arms[a] + arms[b]:
+                if HEADLINE_SUCCESS not in run.metrics:
+                    raise ValueError(f"{run.dir}: its metrics.csv has no {HEADLINE_SUCCESS} column, which {metric} "
+                                     "reads")  # fmt: skip
         row = compare(arms[a], arms[b], metric)
         rows.append({"a": a, "b": b, "n_a": len(arms[a]), "n_b": len(arms[b]), **row})
     return rows
+
+
+ALPHA = 0.05
+"""The plans' level: a one-sided test counts when its p-value is at most this."""
+
+
+def verdict(rows: list[dict]) -> str:
+    """The plans' rule over a claim's comparisons (docs/plans/v1-*.md): *supported* if every "A better" test has
+    p <= :data:`ALPHA`; else *contradicted* if any "B better" test has; else *not established*."""
+    if rows and all(exact_p(r["p_value_a_better"]) <= ALPHA for r in rows):
+        return "supported"
+    if any(exact_p(r["p_value_b_better"]) <= ALPHA for r in rows):
+        return "contradicted"
+    return "not established"
+
+
+def verdict_text(claim: str, rows: list[dict]) -> str:
+    a = sum(exact_p(r["p_value_a_better"]) <= ALPHA for r in rows)
+    b = sum(exact_p(r["p_value_b_better"]) <= ALPHA for r in rows)
+    return (f"Verdict on {claim}: **{verdict(rows)}** ({a} of {len(rows)} comparisons have p (A better) <= {ALPHA}, "
+            f"{b} have p (B better) <= {ALPHA}; supported: all A better; contradicted: not that, and any B better; "
+            "else not established).")  # fmt: skip
+
+
+def _p(p) -> str:
+    return f"{exact_p(p):.6f}"
 
 
 def markdown(rows: list[dict], arms: dict[str, list[Run]], with_holm: bool = False) -> str:
@@ -98,9 +133,9 @@ def markdown(rows: list[dict], arms: dict[str, list[Run]], with_holm: bool = Fal
     lines = [head, "|" + "---|" * (10 if with_holm else 9)]
     for i, r in enumerate(rows):
         line = (f"| {r['a']} | {r['b']} | {r['metric']} | {r['n_a']} / {r['n_b']} | {r['a_value']} | "
-                f"{r['b_value']} | {r['p_a_better_ci95']} | {r['p_value_a_better'].exact:.4f} | "
-                f"{r['p_value_b_better'].exact:.4f} |")  # fmt: skip
-        lines.append(line + (f" {adjusted[i]:.4f} |" if with_holm else ""))
+                f"{r['b_value']} | {r['p_a_better_ci95']} | {_p(r['p_value_a_better'])} | "
+                f"{_p(r['p_value_b_better'])} |")  # fmt: skip
+        lines.append(line + (f" {_p(adjusted[i])} |" if with_holm else ""))
     if with_holm:
         lines += ["", f"Holm: adjusted over the {len(rows)} comparisons of this table (family-wise error)."]
     lines += ["", "Runs:"]
@@ -119,6 +154,9 @@ def main(argv=None) -> int:
     p.add_argument("--include-unfinished", action="store_true", help="also use runs short of their total_steps")
     p.add_argument("--out", default=None, help="also write the table to this .md file")
     p.add_argument("--holm", action="store_true", help="add Holm-adjusted p-values over this call's comparisons")
+    p.add_argument("--verdict", default=None, metavar="CLAIM",
+                   help="add the verdict on CLAIM over this call's comparisons: supported if every p (A better) <= "
+                   "0.05, else contradicted if any p (B better) <= 0.05, else not established")  # fmt: skip
     a = p.parse_args(argv)
     try:
         runs = [load_run(d) for d in find_runs(a.runs)]
@@ -134,6 +172,8 @@ def main(argv=None) -> int:
         print(f"error: a run's metrics.csv has no column {exc}; is every run from ebeac-train?", file=sys.stderr)
         return 2
     md = markdown(rows, {k: v for k, v in arms.items() if any(k in (r["a"], r["b"]) for r in rows)}, a.holm)
+    if a.verdict:
+        md += "\n" + verdict_text(a.verdict, rows) + "\n"
     left = len(runs) - len(kept)
     if left:
         short = f"short of --budget {a.budget}" if a.budget is not None else "unfinished"

@@ -97,10 +97,13 @@ def claim_rows(groups, diayn_lambda: float | None = None) -> tuple[list[dict], l
     return rows, verdicts
 
 
-def write_claims(groups, out: Path, diayn_lambda: float | None = None) -> str:
+def write_claims(groups, out: Path, diayn_lambda: float | None = None, partial: bool = False) -> str:
+    """``claims.md``/``.csv`` when the groups hold all four of the paper's algorithms; with ``partial`` (issue 20's
+    v1 parts each run some of them) whenever a claim has a comparison, each claim over the comparisons its present
+    arms give (:func:`claim_rows`). Else it removes stale ones and returns ''."""
     rows, verdicts = claim_rows(groups, diayn_lambda)
     present = {label for (label, hset) in groups if hset in ("-", DEFAULT_HEURISTICS)}
-    if not rows or not set(paper_labels(diayn_lambda)) <= present:
+    if not rows or not (partial or set(paper_labels(diayn_lambda)) <= present):
         remove_stale(out, ("claims.md", "claims.csv"))
         return ""
     write_rows(rows, out, "claims")

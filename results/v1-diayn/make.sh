@@ -19,7 +19,8 @@ E="EBE-AC(0.1) with distance,alignment,grasp"
 D="DIAYN[λ=0.1]"
 trials=("$out/trials" "$main"/sac-s? "$main"/ebeac-eps0.1-*)
 python -m ebeac.analysis.endpoints "${trials[@]}" --budget 100000 --out "$out/primary.md" \
-    --compare "$C" SAC mean_success --compare "$C" "$D" mean_success --compare "$C" "$E" mean_success
+    --compare "$C" SAC mean_success --compare "$C" "$D" mean_success --compare "$C" "$E" mean_success \
+    --verdict "claim 3 (EBE-AC(0.2)+DIAYN does best), the primary endpoint"
 python -m ebeac.analysis.endpoints "${trials[@]}" --budget 100000 --out "$out/secondary.md" \
     --compare "$C" SAC final_success --compare "$C" "$D" final_success --compare "$C" "$E" final_success \
     --compare "$C" SAC range2_train --compare "$D" SAC range2_train

@@ -11,18 +11,16 @@ if [ ${#sweeps[@]} -gt 0 ]; then   # copy every trial's metrics here, finished o
     ebeac-report "${sweeps[@]}" --out "$out" --trials-only --include-unfinished > /dev/null
 fi
 [ "${1:-}" = --save ] && exit 0   # at a session's end: keep the trials, and analyse nothing before the plan says
-# The plan's analysis waits for its trials (docs/plans/v1-main.md): SAC and EBE-AC(0.1) seeds 0-9, every one
-# finished, and CrossQ seeds 0-4 once any CrossQ trial is here.
-need=("$out"/trials/{sac,ebeac-eps0.1-distance+alignment+grasp}-s{0..9})
-if compgen -G "$out/trials/crossq-*" > /dev/null; then need+=("$out"/trials/crossq-s{0..4}); fi
-python -m ebeac.analysis.planned "${need[@]}"
-ebeac-report "$out/trials" --out "$out"
+# The plan's analysis waits for its trials (docs/plans/v1-main.md and its addendum of 2026-12-23 19:06 UTC): SAC and
+# EBE-AC(0.1) seeds 0-9 and CrossQ seeds 0-4, every one finished.
+python -m ebeac.analysis.planned "$out"/trials/{sac,ebeac-eps0.1-distance+alignment+grasp}-s{0..9} \
+    "$out"/trials/crossq-s{0..4}
+ebeac-report "$out/trials" --out "$out" --partial-claims   # claims.md: claims 1 and 2 (SAC and EBE-AC(0.1) here)
 ebeac-plot   "$out/trials" --out "$out"
 E="EBE-AC(0.1) with distance,alignment,grasp"
-python -m ebeac.analysis.endpoints "$out/trials" --out "$out/primary.md" --compare "$E" SAC mean_success
-args=(--compare "$E" SAC range2_train --compare "$E" SAC range3_train --compare "$E" SAC final_success)
-if ls -d "$out"/trials/crossq-* > /dev/null 2>&1; then
-    args+=(--compare "$E" CrossQ mean_success --compare SAC CrossQ mean_success --compare "$E" CrossQ final_success
-           --compare "$E" CrossQ range2_train --compare "$E" CrossQ range3_train)
-fi
-python -m ebeac.analysis.endpoints "$out/trials" --out "$out/secondary.md" "${args[@]}"
+python -m ebeac.analysis.endpoints "$out/trials" --out "$out/primary.md" --compare "$E" SAC mean_success \
+    --verdict "the primary endpoint (EBE-AC(0.1) pi_s better than SAC in mean success)"
+python -m ebeac.analysis.endpoints "$out/trials" --out "$out/secondary.md" \
+    --compare "$E" SAC range2_train --compare "$E" SAC range3_train --compare "$E" SAC final_success \
+    --compare "$E" CrossQ mean_success --compare SAC CrossQ mean_success --compare "$E" CrossQ final_success \
+    --compare "$E" CrossQ range2_train --compare "$E" CrossQ range3_train

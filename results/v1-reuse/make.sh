@@ -18,7 +18,8 @@ for task in pickandplace offcentre; do
     ebeac-report "$out/trials" --out "$out"
     ebeac-plot   "$out/trials" --out "$out"
     python -m ebeac.analysis.endpoints "$out/trials" --out "$out/primary.md" \
-        --compare "EBE-AC(0.1) with $D" SAC mean_success
+        --compare "EBE-AC(0.1) with $D" SAC mean_success \
+        --verdict "the heuristics help on this task (supported: help; contradicted: hurt)"
     args=(--compare "EBE-AC(0.1) with $D" SAC final_success --compare "EBE-AC(0.1) with $D" SAC range2_train
           --compare "EBE-AC(0.1) with $D" SAC range3_train)
     if [ $task = offcentre ]; then
@@ -31,4 +32,5 @@ done
 [ "${1:-}" = --save ] && exit 0
 python -m ebeac.analysis.endpoints results/v1-reuse/*/trials --holm --out results/v1-reuse/primary-holm.md \
     --compare "EBE-AC(0.1) with $D on PickAndPlace-v4" "SAC on PickAndPlace-v4" mean_success \
-    --compare "EBE-AC(0.1) with $D on OffCentreLift-v1" "SAC on OffCentreLift-v1" mean_success
+    --compare "EBE-AC(0.1) with $D on OffCentreLift-v1" "SAC on OffCentreLift-v1" mean_success \
+    --verdict "the paper's reuse claim (supported: both tasks help, on the unadjusted p)"

@@ -226,6 +226,7 @@ def test_ebeac_train_interrupted_at_a_random_moment_says_how_to_resume(tmp_path,
     while _metrics_rows(run_dir) < 1 and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
     assert proc.poll() is None, "the run ended before its first evaluation was seen"
+    assert _metrics_rows(run_dir) >= 1, "no evaluation within 120 s"
     time.sleep(random.Random(seed).uniform(0.0, 0.3))
     proc.send_signal(signum)
     out, err = proc.communicate(timeout=120)

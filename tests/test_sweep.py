@@ -337,28 +337,50 @@ def test_report_tests_the_papers_claims_seed_against_seed(tmp_path, capsys):
     assert claims == (out / "claims.md").read_text()  # the claims read the default-λ runs only
 
 
+def _episodes(run_dir, returns) -> None:
+    rows = "\n".join(f"{100 * (i + 1)},{r}" for i, r in enumerate(returns))
+    (run_dir / "episodes.csv").write_text("env_steps,return\n" + rows + "\n")
+
+
 def test_report_partial_claims_over_the_arms_present(tmp_path, capsys):
     """--partial-claims (issue 20 part 1: SAC and EBE-AC(0.1) only): claims 1 and 2 by the same rule over the
-    comparisons those arms give, claim 3 absent; without the flag no claims.md. A SAC run that never reaches Range 2
-    makes claim 2 not established, as with all four arms."""
+    comparisons those arms give, on the training return, the pairs named and p to 6 decimals, claim 3 absent;
+    without the flag no claims.md. A SAC run that never reaches Range 2 makes claim 2 not established, as with all
+    four arms; a run without training returns is an error."""
     h = "distance,alignment,grasp"
-    for k in range(3):
-        _fake_run(tmp_path, f"sac-s{k}", "sac", [-5.0, -1.0, 20.0, 50.0], [0, 0, 0.1, 0.2], [10, 20, 30 + k, 40])
-        _fake_run(tmp_path, f"ebeac-s{k}", "ebeac", [5.0, 60.0, 120.0, 130.0], [0, 0.3, 0.9, 0.9], [10 + k, 20, 30, 40],
-                  heuristics=h)  # fmt: skip
+    for k in range(3):  # training return: EBE-AC in Range 3 from its 20th episode on; SAC reaches Range 2 only
+        d = _fake_run(tmp_path, f"sac-s{k}", "sac", [-5.0, -1.0, 20.0, 50.0], [0, 0, 0.1, 0.2], [10, 20, 30, 40])
+        _episodes(d, [-10.0] * (30 + k) + [50.0] * 40)
+        d = _fake_run(tmp_path, f"ebeac-s{k}", "ebeac", [5.0, 60.0, 120.0, 130.0], [0, 0.3, 0.9, 0.9],
+                      [10, 20, 30, 40], heuristics=h)  # fmt: skip
+        _episodes(d, [150.0] * 70)
     out = tmp_path / "out"
     assert report_main([str(tmp_path), "--out", str(out)]) == 0
     assert not (out / "claims.md").exists()
     assert report_main([str(tmp_path), "--out", str(out), "--partial-claims"]) == 0
     with open(out / "claims.csv") as f:
-        rows = [(r["claim"][:2], r["a"], r["b"], float(r["p_value_a_better"])) for r in csv.DictReader(f)]
-    assert rows == [("1.", "EBE-AC(0.1)", "SAC", 0.05), ("2.", "EBE-AC(0.1)", "SAC", 0.05),
-                    ("2.", "EBE-AC(0.1)", "SAC", 0.05)]  # fmt: skip
+        rows = [(r["claim"][:2], r["a"], r["b"], r["metric"][:18], r["p_value_a_better"]) for r in csv.DictReader(f)]
+    assert rows == [("1.", "EBE-AC(0.1)", "SAC", "episodes to Range ", "0.050000"),
+                    ("2.", "EBE-AC(0.1)", "SAC", "episodes to Range ", "0.050000"),
+                    ("2.", "EBE-AC(0.1)", "SAC", "final success", "0.050000")]  # fmt: skip
     claims = (out / "claims.md").read_text()
-    assert "| 1. EBE-AC reaches Range 2 faster than SAC and DIAYN | **supported** | 1 |" in claims
-    assert "| 2. SAC stalls in Range 2 (reaches it, never Range 3) | **supported** | 2 |" in claims
+    assert "training return" in claims and "evaluation (fewer" not in claims
+    assert ("| 1. EBE-AC reaches Range 2 faster than SAC and DIAYN | **supported** | 1 | compared: EBE-AC(0.1) vs SAC "
+            "(the arms present) |") in claims  # fmt: skip
+    assert (
+        "| 2. SAC stalls in Range 2 (reaches it, never Range 3) | **supported** | 2 | compared: EBE-AC(0.1) vs "
+        "SAC (the arms present); SAC reached Range 2 in 3/3 seeds, Range 3 in 0/3 (training) |"
+    ) in claims
     assert "3. EBE-AC(0.2)+DIAYN" not in claims
-    _fake_run(tmp_path, "sac-s3", "sac", [-5.0, -4.0, -3.0, -2.0], [0, 0, 0, 0], [10, 20, 30, 40])
+    d = _fake_run(tmp_path, "sac-s3", "sac", [-5.0, -4.0, -3.0, -2.0], [0, 0, 0, 0], [10, 20, 30, 40])
+    before = {f.name: f.read_bytes() for f in out.iterdir()}
+    assert report_main([str(tmp_path), "--out", str(out), "--partial-claims"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert (
+        err == f"ebeac-report: error: --partial-claims reads the ranges on the training return; no episodes.csv in {d}"
+    )
+    assert {f.name: f.read_bytes() for f in out.iterdir()} == before  # refused before anything was written
+    _episodes(d, [-5.0] * 70)
     assert report_main([str(tmp_path), "--out", str(out), "--partial-claims"]) == 0
     claims = (out / "claims.md").read_text()
     assert "| 2. SAC stalls in Range 2 (reaches it, never Range 3) | **not established** | 2 |" in claims

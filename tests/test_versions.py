@@ -5,7 +5,8 @@ per env the actions, and the observations, rewards, (terminated, truncated, is_g
 heuristic features they produced. ``tests/data/tasks_replay.npz`` (``tests/data/record_tasks.py``, recorded from
 the code issue 20's v1 trials run) holds the same for every id after v0, plus ``is_success``, in three segments: an
 expert episode with action noise that succeeds on every task, random actions, and a held object pressed onto the
-table.
+table. It is replayed bit for bit on the CPU kind it was recorded on (AMD EPYC family 25 model 1, AVX2), to the
+tolerances below elsewhere.
 
 Bit for bit where the CPU's arithmetic is the recording's: the Intel Xeon and the AVX2-only AMD EPYC, where the
 first step already matches exactly. Drake's arithmetic is not the same on every CPU type, though: on an AMD EPYC
@@ -25,6 +26,7 @@ import numpy as np
 import pytest
 
 import drake_env
+from ebeac.machine import cpu_model
 from heuristics import HeuristicObservation, HeuristicSet
 
 DATA = np.load(Path(__file__).parent / "data" / "v0_replay.npz")
@@ -32,13 +34,16 @@ TASKS = np.load(Path(__file__).parent / "data" / "tasks_replay.npz")
 TASK_IDS = [task_id for task_id, _, _ in drake_env.TASKS if not task_id.endswith("-v0")]
 
 
-def assert_replays(observations, rewards, recorded, recorded_rewards, z, recorded_z, starts):
-    """Bit for bit where the first step matches bit for bit (the recording's arithmetic), else to the tolerances in
-    the module's docstring. ``starts``: the indices of the reset observations (no simulation step yet)."""
+def assert_replays(observations, rewards, recorded, recorded_rewards, z, recorded_z, starts, exact=None):
+    """Bit for bit where ``exact`` (default: where the first step matches bit for bit, the recording's arithmetic),
+    else to the tolerances in the module's docstring. ``starts``: the indices of the reset observations (no
+    simulation step yet)."""
     assert observations.shape == recorded.shape and observations.dtype == recorded.dtype
     for i in starts:
         np.testing.assert_array_equal(observations[i], recorded[i])
-    if np.array_equal(observations[1], recorded[1]):
+    if exact is None:
+        exact = np.array_equal(observations[1], recorded[1])
+    if exact:
         np.testing.assert_array_equal(observations, recorded)
         np.testing.assert_array_equal(rewards, recorded_rewards)
         np.testing.assert_array_equal(z, recorded_z)
@@ -114,4 +119,7 @@ def test_task_episode_replays(env_id):
         np.testing.assert_array_equal(hs(rec["state"][lo:hi]), rec["z"][lo:hi])  # bit for bit
     state = np.stack([o["state"] for o in observations])
     z = np.stack([o["heuristic"] for o in observations])
-    assert_replays(state, np.array(rewards), rec["state"], rec["rewards"], z, rec["z"], starts=reset_rows)
+    # bit for bit on the recording's CPU kind; elsewhere (the Xeon included: only v0's recording was seen to match
+    # there exactly) to the tolerances
+    exact = cpu_model() == str(TASKS["cpu"])
+    assert_replays(state, np.array(rewards), rec["state"], rec["rewards"], z, rec["z"], reset_rows, exact)

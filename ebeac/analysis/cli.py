@@ -38,7 +38,7 @@ from ebeac.analysis.families import write_families
 from ebeac.analysis.figures import plot
 from ebeac.analysis.machines import write_machines
 from ebeac.analysis.output import replace_atomically, write_csv
-from ebeac.analysis.paper import write_claims
+from ebeac.analysis.paper import require_training_returns, write_claims
 from ebeac.analysis.profiles import write_improvement, write_profiles
 from ebeac.analysis.runs import EPISODES_FILE, find_runs, finished, group_runs, load_run
 from ebeac.analysis.tables import table_rows, write_table
@@ -61,7 +61,7 @@ def _load(paths, include_unfinished: bool = False, prog: str = "ebeac-report") -
     return group_runs(runs)
 
 
-def _main(argv, prog: str, action, configure=None) -> int:
+def _main(argv, prog: str, action, configure=None, check=None) -> int:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     if configure is not None:
         configure(parser)
@@ -89,6 +89,8 @@ def _main(argv, prog: str, action, configure=None) -> int:
     args = parser.parse_args(argv)
     try:
         groups = _load(args.runs, args.include_unfinished, prog)
+        if check is not None and not args.trials_only:
+            check(groups, args)  # bad input is refused before anything is written
     except (FileNotFoundError, KeyError, ValueError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
@@ -180,4 +182,8 @@ def report_main(argv: list[str] | None = None) -> int:
             if extra:
                 print("\n" + extra, end="")
 
-    return _main(argv, "ebeac-report", action, configure)
+    def check(groups, args):
+        if args.partial_claims:
+            require_training_returns(groups, args.diayn_lambda)
+
+    return _main(argv, "ebeac-report", action, configure, check)

@@ -97,15 +97,37 @@ def claim_rows(groups, diayn_lambda: float | None = None) -> tuple[list[dict], l
     return rows, verdicts
 
 
+def require_training_returns(groups, diayn_lambda: float | None = None) -> None:
+    """``ValueError`` naming the paper-algorithm runs without training returns (``episodes.csv``): the partial claims
+    read the ranges on the training return only."""
+    labels = paper_labels(diayn_lambda)
+    missing = [str(r.dir) for (label, hset), runs in groups.items() for r in runs
+               if label in labels and hset in ("-", DEFAULT_HEURISTICS) and r.train is None]  # fmt: skip
+    if missing:
+        raise ValueError(f"--partial-claims reads the ranges on the training return; no episodes.csv in "
+                         f"{', '.join(missing)}")  # fmt: skip
+
+
 def write_claims(groups, out: Path, diayn_lambda: float | None = None, partial: bool = False) -> str:
     """``claims.md``/``.csv`` when the groups hold all four of the paper's algorithms; with ``partial`` (issue 20's
     v1 parts each run some of them) whenever a claim has a comparison, each claim over the comparisons its present
-    arms give (:func:`claim_rows`). Else it removes stale ones and returns ''."""
+    arms give (:func:`claim_rows`), the pairs compared named beside its verdict, the p-values to 6 decimals, and the
+    ranges read on the training return only (``ValueError`` when a run has none). Else it removes stale ones and
+    returns ''."""
+    if partial:
+        require_training_returns(groups, diayn_lambda)
     rows, verdicts = claim_rows(groups, diayn_lambda)
     present = {label for (label, hset) in groups if hset in ("-", DEFAULT_HEURISTICS)}
     if not rows or not (partial or set(paper_labels(diayn_lambda)) <= present):
         remove_stale(out, ("claims.md", "claims.csv"))
         return ""
+    if partial:
+        rows = [{**r, **{k: f"{exact_p(r[k]):.6f}" for k in ("p_value_a_better", "p_value_b_better")}} for r in rows]
+        for v in verdicts:
+            pairs = sorted({f"{r['a']} vs {r['b']}" for r in rows if r["claim"] == v["claim"]})
+            v["detail"] = "; ".join(
+                [f"compared: {', '.join(pairs)} (the arms present)", *filter(None, [v.get("detail")])]
+            )
     write_rows(rows, out, "claims")
     lines = markdown(rows)
     lines += ["", "| claim | verdict | comparisons | detail |", "|---|---|---|---|"]

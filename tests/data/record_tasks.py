@@ -9,7 +9,8 @@ Each env: three segments (:func:`record`), each after a reset: an expert episode
 approach, the grasp, the carry and any release, to success; random actions (arm motion and contact the expert never
 makes); a held object pressed onto the table. Stored per env: the actions, the observations (each reset's
 included), the rewards, the (terminated, truncated, is_grasped, is_success) flags, the ``all`` heuristic features z
-of every observation, and each segment's first action index and reset seed.
+of every observation, and each segment's first action index and reset seed; and the recording CPU
+(``ebeac.machine.cpu_model()``).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import numpy as np
 
 import drake_env
 from drake_env.scripted import Expert
+from ebeac.machine import cpu_model
 from heuristics import HeuristicObservation
 
 OUT = Path(__file__).with_name("tasks_replay.npz")
@@ -83,7 +85,7 @@ def record(env_id: str) -> dict[str, np.ndarray]:
 
 
 def main() -> None:
-    data = {}
+    data = {"cpu": np.array(cpu_model())}  # the recording's CPU: bit for bit there (tests/test_versions.py)
     for env_id in IDS:
         name = env_id.split("/")[1].replace("-", "_")
         for key, value in record(env_id).items():

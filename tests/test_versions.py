@@ -12,8 +12,8 @@ Bit for bit where the CPU's arithmetic is the recording's: the Intel Xeon and th
 first step already matches exactly. Drake's arithmetic is not the same on every CPU type, though: on an AMD EPYC
 with AVX-512 (family 25, model 17, seen 2026-12-21) the first step's observation differs at float32 rounding, and
 contact amplifies that to 5e-6 by step 40. There the first step must match to float32 rounding (4 eps relative,
-1e-12 absolute), every step to 1e-4, the rewards to 1e-6 relative, the flags exactly, and the recorded
-observations' z bit for bit. A 0.1% change of the first action alone moves the first step's observation by 1e-3
+1e-12 absolute), every step to 1e-4, the rewards to 1e-6 relative (a task's also by :data:`REWARD_SLOPE` times the
+largest observation difference), the flags exactly, and the recorded observations' z bit for bit. A 0.1% change of the first action alone moves the first step's observation by 1e-3
 (measured on both envs), so a change of dynamics, reward or observation still fails it.
 """
 
@@ -34,10 +34,18 @@ TASKS = np.load(Path(__file__).parent / "data" / "tasks_replay.npz")
 TASK_IDS = [task_id for task_id, _, _ in drake_env.TASKS if not task_id.endswith("-v0")]
 
 
-def assert_replays(observations, rewards, recorded, recorded_rewards, z, recorded_z, starts, exact=None):
+REWARD_SLOPE = 25.0
+"""A bound on how far a task's reward moves per metre of observation error: its steepest term, v3/v4's
+``0.25 (1 - tanh(20 d)) + 0.25 (1 - tanh(5 d))``, moves 6.25 per metre of ``d``, and ``d`` is a distance between two
+observed points, each off by at most the observation's error in each of 3 coordinates (6.25 · 2 · √3 < 22)."""
+
+
+def assert_replays(observations, rewards, recorded, recorded_rewards, z, recorded_z, starts, exact=None,
+                   reward_slope=0.0):  # fmt: skip
     """Bit for bit where ``exact`` (default: where the first step matches bit for bit, the recording's arithmetic),
-    else to the tolerances in the module's docstring. ``starts``: the indices of the reset observations (no
-    simulation step yet)."""
+    else to the tolerances in the module's docstring, the rewards' widened by ``reward_slope`` times the largest
+    observation difference seen (0 where the observations match exactly). ``starts``: the indices of the reset
+    observations (no simulation step yet)."""
     assert observations.shape == recorded.shape and observations.dtype == recorded.dtype
     for i in starts:
         np.testing.assert_array_equal(observations[i], recorded[i])
@@ -51,7 +59,8 @@ def assert_replays(observations, rewards, recorded, recorded_rewards, z, recorde
     eps = float(np.finfo(np.float32).eps)  # first step: float32 rounding (values near 0 differ by < 1e-12)
     np.testing.assert_allclose(observations[1], recorded[1], rtol=4 * eps, atol=1e-12)
     np.testing.assert_allclose(observations, recorded, rtol=0, atol=1e-4)
-    np.testing.assert_allclose(rewards, recorded_rewards, rtol=1e-6, atol=1e-6)
+    drift = float(np.abs(observations.astype(float) - recorded).max())
+    np.testing.assert_allclose(rewards, recorded_rewards, rtol=1e-6, atol=1e-6 + reward_slope * drift)
     np.testing.assert_allclose(z, recorded_z, rtol=0, atol=1e-4)
 
 
@@ -122,4 +131,4 @@ def test_task_episode_replays(env_id):
     # bit for bit on the recording's CPU kind; elsewhere (the Xeon included: only v0's recording was seen to match
     # there exactly) to the tolerances
     exact = cpu_model() == str(TASKS["cpu"])
-    assert_replays(state, np.array(rewards), rec["state"], rec["rewards"], z, rec["z"], reset_rows, exact)
+    assert_replays(state, np.array(rewards), rec["state"], rec["rewards"], z, rec["z"], reset_rows, exact, REWARD_SLOPE)

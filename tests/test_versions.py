@@ -13,8 +13,9 @@ first step already matches exactly. Drake's arithmetic is not the same on every 
 with AVX-512 (family 25, model 17, seen 2026-12-21) the first step's observation differs at float32 rounding, and
 contact amplifies that to 5e-6 by step 40. There the first step must match to float32 rounding (4 eps relative,
 1e-12 absolute), every step to 1e-4, the rewards to 1e-6 relative (a task's also by :data:`REWARD_SLOPE` times the
-largest observation difference), the flags exactly, and the recorded observations' z bit for bit. A 0.1% change of the first action alone moves the first step's observation by 1e-3
-(measured on both envs), so a change of dynamics, reward or observation still fails it.
+largest observation difference), the flags exactly, and the recorded observations' z bit for bit. A 0.1% change of
+the first action alone moves the first step's observation by 1e-3 (measured on both envs), so a change of dynamics,
+reward or observation still fails it.
 """
 
 from __future__ import annotations

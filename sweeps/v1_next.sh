@@ -1,0 +1,111 @@
+#!/usr/bin/env bash
+# Issue 20's rule for a core that frees before a session ends (docs/plans/v1-main.md, addendum 2026-12-21 22:06;
+# docs/plans/v1-diayn.md, addenda 2026-12-21): start the next unfinished part-1 trial (seed-major, SAC before
+# EBE-AC(0.1) within a seed) if it can finish by END, else part 2's next unfinished trial (seed-major, DIAYN before
+# EBE-AC(0.2)+DIAYN). A trial that is finished (here in runs/, or committed) or running is skipped.
+#   bash sweeps/v1_next.sh END          # END: the session's end, HH:MM (UTC, today) or seconds since the epoch
+#   bash sweeps/v1_next.sh --core TRIAL_DIR END   # wait until TRIAL_DIR has finished, then give its core one trial
+#                                       # after another by the rule, until 5 minutes before END
+# V1_DRY_RUN=1 prints the command instead of running it (and why, on stderr); else why goes to logs/chain.log.
+# Minutes a trial needs, one core at nice 19 on the AMD EPYC (RESULTS.md, "Compute so far"): SAC 72, EBE-AC 105.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+SAC_MIN=72
+EBEAC_MIN=105
+mkdir -p logs
+
+epoch() {  # HH:MM (UTC, today) or epoch seconds -> epoch seconds; else fails
+    case "$1" in
+        [0-9][0-9]:[0-9][0-9]) date -u -d "$(date -u +%F) $1" +%s 2> /dev/null ;;
+        *[!0-9]* | "") return 1 ;;
+        *) echo "$1" ;;
+    esac
+}
+
+say() {  # to logs/chain.log (dry run: to stderr)
+    if [ -n "${V1_DRY_RUN:-}" ]; then echo "$*" >&2; else echo "$(date -u +%H:%M:%S) $*" >> logs/chain.log; fi
+}
+
+status() {  # a trial.json's status, or nothing
+    python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['status'])" "$1" 2> /dev/null
+}
+
+running() {  # REGEX: is a process of this checkout (its working directory) running a command line that matches?
+    python3 - "$1" "$PWD" << 'PY'
+import os, re, sys
+pattern, root = re.compile(sys.argv[1]), os.path.realpath(sys.argv[2])
+for pid in filter(str.isdigit, os.listdir("/proc")):
+    try:
+        cmd = open(f"/proc/{pid}/cmdline", "rb").read().replace(b"\0", b" ").decode()
+        if pattern.search(cmd) and os.path.realpath(f"/proc/{pid}/cwd") == root:
+            sys.exit(0)
+    except OSError:
+        pass
+sys.exit(1)
+PY
+}
+
+done_or_running() {  # SWEEP NAME ALGO SEED COMMITTED_DIR
+    local sweep=$1 name=$2 algo=$3 seed=$4 committed=$5 here
+    here=$(status "runs/sweeps/$sweep/$name/trial.json")
+    [ "$here" = finished ] && return 0
+    [ "$(status "$committed/$name/trial.json")" = finished ] && return 0
+    running "bin/ebeac-sweep sweeps/$sweep\.yaml --algos $algo --seeds $seed " && return 0
+    # a trial of a sweep started without --algos (the session's `bash sweeps/v1.sh run 2`)
+    [ "$here" = running ] && running "bin/ebeac-sweep sweeps/$sweep\.yaml --max-trials" && return 0
+    return 1
+}
+
+start() {  # SWEEP ALGO SEED
+    local cmd=(nice -n 19 ebeac-sweep "sweeps/$1.yaml" --algos "$2" --seeds "$3" --max-trials 1)
+    if [ -n "${V1_DRY_RUN:-}" ]; then
+        echo "${cmd[*]}"
+        exit 0
+    fi
+    exec "${cmd[@]}"
+}
+
+next() {  # END_EPOCH
+    local end=$1 s pair name rest need algo
+    for s in 0 1 2 3 4 5 6 7 8 9; do
+        for pair in "sac:$SAC_MIN:sac-s$s" "ebeac:0.1:$EBEAC_MIN:ebeac-eps0.1-distance+alignment+grasp-s$s"; do
+            name=${pair##*:}; rest=${pair%:*}; need=${rest##*:}; algo=${rest%:*}
+            done_or_running v1-main "$name" "$algo" "$s" results/v1-main/trials && continue
+            if [ $(($(date +%s) + need * 60)) -le "$end" ]; then
+                say "part 1: $name can finish by $(date -u -d "@$end" +%H:%M) ($need min); starting it"
+                start v1-main "$algo" "$s"
+            fi
+            say "part 1: $name cannot finish by $(date -u -d "@$end" +%H:%M) ($need min); part 2"
+            break 2
+        done
+    done
+    for s in 0 1 2 3 4; do
+        for pair in "diayn:diayn-s$s" "ebeac-diayn:0.2:ebeac-diayn-eps0.2-distance+alignment+grasp-s$s"; do
+            name=${pair##*:}; algo=${pair%:*}
+            done_or_running v1-diayn "$name" "$algo" "$s" results/v1-diayn/trials && continue
+            say "part 2: starting $name"
+            start v1-diayn "$algo" "$s"
+        done
+    done
+    say "no part-1 trial can finish and no part-2 trial is left"
+    [ -n "${V1_DRY_RUN:-}" ] && echo "nothing"
+    exit 3
+}
+
+if [ "${1:-}" = --core ]; then
+    [ $# -eq 3 ] || { echo "usage: bash sweeps/v1_next.sh --core TRIAL_DIR END" >&2; exit 2; }
+    dir=$2
+    end=$(epoch "$3") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$3'" >&2; exit 2; }
+    [ -f "$dir/trial.json" ] || { echo "v1_next.sh: no trial at $dir (no trial.json)" >&2; exit 2; }
+    until [ "$(status "$dir/trial.json")" = finished ]; do sleep 30; done
+    say "$dir finished"
+    for _ in 1 2 3 4 5 6 7 8; do
+        [ $(($(date +%s) + 300)) -ge "$end" ] && break
+        bash "$0" "$end" || break
+        sleep 20
+    done
+    exit 0
+fi
+[ $# -eq 1 ] || { echo "usage: bash sweeps/v1_next.sh END  (HH:MM UTC or epoch seconds) | --core TRIAL_DIR END" >&2; exit 2; }
+end=$(epoch "$1") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$1'" >&2; exit 2; }
+next "$end"

@@ -1,0 +1,85 @@
+"""``sweeps/v1_next.sh``: the plans' rule for a freed core (issue 20), on made-up trial states (dry run)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+E = "ebeac-eps0.1-distance+alignment+grasp"
+C = "ebeac-diayn-eps0.2-distance+alignment+grasp"
+
+
+@pytest.fixture
+def tree(tmp_path) -> Path:
+    (tmp_path / "sweeps").mkdir()
+    shutil.copy(ROOT / "sweeps" / "v1_next.sh", tmp_path / "sweeps" / "v1_next.sh")
+    return tmp_path
+
+
+def _trial(tree: Path, folder: str, name: str, status: str) -> None:
+    d = tree / folder / name
+    d.mkdir(parents=True)
+    (d / "trial.json").write_text(json.dumps({"status": status}))
+
+
+def _next(tree: Path, minutes_left: float, *args: str) -> subprocess.CompletedProcess:
+    end = str(int(time.time() + minutes_left * 60))
+    return subprocess.run(["bash", "sweeps/v1_next.sh", *(args or (end,))], cwd=tree, capture_output=True, text=True,
+                          env={"PATH": "/usr/bin:/bin", "V1_DRY_RUN": "1"}, timeout=60)  # fmt: skip
+
+
+def _cmd(algo_seed: str, sweep: str = "v1-main") -> str:
+    algo, seed = algo_seed.split()
+    return f"nice -n 19 ebeac-sweep sweeps/{sweep}.yaml --algos {algo} --seeds {seed} --max-trials 1\n"
+
+
+def test_part_one_seed_major_when_it_can_finish(tree):
+    assert _next(tree, 200).stdout == _cmd("sac 0")
+    _trial(tree, "results/v1-main/trials", "sac-s0", "finished")  # committed
+    assert _next(tree, 200).stdout == _cmd("ebeac:0.1 0")  # SAC before EBE-AC(0.1) within a seed
+    _trial(tree, "runs/sweeps/v1-main", f"{E}-s0", "finished")  # finished on this machine, not yet saved
+    _trial(tree, "runs/sweeps/v1-main", "sac-s1", "running")  # a stale status (no process runs it): rerun
+    assert _next(tree, 200).stdout == _cmd("sac 1")
+    assert _next(tree, 73).stdout == _cmd("sac 1") and _next(tree, 71).stdout == _cmd("diayn 0", "v1-diayn")
+    _trial(tree, "results/v1-main/trials", "sac-s1", "finished")
+    assert _next(tree, 106).stdout == _cmd("ebeac:0.1 1")  # EBE-AC(0.1) needs 105 minutes
+    assert _next(tree, 104).stdout == _cmd("diayn 0", "v1-diayn")
+
+
+def test_part_two_when_part_one_cannot_finish(tree):
+    _trial(tree, "results/v1-diayn/trials", "diayn-s0", "finished")
+    _trial(tree, "runs/sweeps/v1-diayn", f"{C}-s0", "finished")
+    _trial(tree, "runs/sweeps/v1-diayn", "diayn-s1", "unfinished")
+    done = _next(tree, 30)
+    assert done.stdout == _cmd("diayn 1", "v1-diayn")
+    assert "part 1: sac-s0 cannot finish by" in done.stderr and "(72 min); part 2" in done.stderr
+    assert not (tree / "logs" / "chain.log").exists() or not (tree / "logs" / "chain.log").read_text()  # dry run
+
+
+def test_nothing_left_and_bad_end(tree):
+    for s in range(10):
+        for name in (f"sac-s{s}", f"{E}-s{s}"):
+            _trial(tree, "results/v1-main/trials", name, "finished")
+    for s in range(5):
+        for name in (f"diayn-s{s}", f"{C}-s{s}"):
+            _trial(tree, "results/v1-diayn/trials", name, "finished")
+    done = _next(tree, 500)
+    assert done.returncode == 3 and done.stdout == "nothing\n"
+    for bad in ("abc", "25:00", "", "9:30pm"):
+        done = _next(tree, 0, bad)
+        assert done.returncode == 2 and done.stderr.strip() == (
+            f"v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '{bad}'"
+        ), done.stderr
+    done = _next(tree, 0, "--core", "runs/sweeps/v1-main/sac-s7", "21:45")  # a typo would wait for ever
+    assert (
+        done.returncode == 2
+        and done.stderr.strip() == "v1_next.sh: no trial at runs/sweeps/v1-main/sac-s7 (no trial.json)"
+    )
+    done = _next(tree, 0, "12:00", "13:00")
+    assert done.returncode == 2 and done.stderr.startswith("usage: bash sweeps/v1_next.sh END")

@@ -1,22 +1,33 @@
 #!/usr/bin/env bash
 # Issue 20's rule for a core that frees before a session ends (docs/plans/v1-main.md, addendum 2026-12-21 22:06;
-# docs/plans/v1-diayn.md, addenda 2026-12-21): start the next unfinished part-1 trial (seed-major, SAC before
-# EBE-AC(0.1) within a seed) if it can finish by END, else part 2's next unfinished trial (seed-major, DIAYN before
-# EBE-AC(0.2)+DIAYN). A trial that is finished (here in runs/, or committed) or running is skipped.
+# docs/plans/v1-diayn.md, addenda 2026-12-21): start the next unfinished part-1 trial (v1-main.yaml seed-major, SAC
+# before EBE-AC(0.1) within a seed, then v1-main-crossq.yaml's CrossQ seeds; addendum 2026-12-21 17:12) if it can
+# finish by END, else part 2's next unfinished trial (seed-major, DIAYN before EBE-AC(0.2)+DIAYN). A trial that is
+# finished (here in runs/, or committed) or running is skipped; the next one that cannot finish sends the core to
+# part 2, never to a later part-1 trial.
 #   bash sweeps/v1_next.sh END          # END: the session's end, HH:MM (UTC, today) or seconds since the epoch
 #   bash sweeps/v1_next.sh --core TRIAL_DIR END   # wait until TRIAL_DIR has finished, then give its core one trial
 #                                       # after another by the rule, until 5 minutes before END
 # V1_DRY_RUN=1 prints the command instead of running it (and why, on stderr); else why goes to logs/chain.log.
-# Minutes a trial needs, one core at nice 19 on the AMD EPYC (RESULTS.md, "Compute so far"): SAC 72, EBE-AC 105.
+# Minutes a trial needs, one core at nice 19 on the AMD EPYC: measured with nothing heavy beside it SAC 63-70 and
+# EBE-AC(0.1) 92-108 (RESULTS.md, "Compute so far (v1)"), so 75 and 110 with a margin; CrossQ is not measured on v1
+# (a guess between the two: 110). V1_SAC_MIN, V1_EBEAC_MIN and V1_CROSSQ_MIN override them.
 set -uo pipefail
-cd "$(dirname "$0")/.."
-SAC_MIN=72
-EBEAC_MIN=105
+self=$(realpath "$0")
+cd "$(dirname "$self")/.."
+SAC_MIN=${V1_SAC_MIN:-75}
+EBEAC_MIN=${V1_EBEAC_MIN:-110}
+CROSSQ_MIN=${V1_CROSSQ_MIN:-110}
+command -v python3 > /dev/null || { echo "v1_next.sh: needs python3 on PATH" >&2; exit 2; }
 mkdir -p logs
 
-epoch() {  # HH:MM (UTC, today) or epoch seconds -> epoch seconds; else fails
+epoch() {  # HH:MM (UTC: the next such time, today or tomorrow) or epoch seconds -> epoch seconds; else fails
+    local t
     case "$1" in
-        [0-9][0-9]:[0-9][0-9]) date -u -d "$(date -u +%F) $1" +%s 2> /dev/null ;;
+        [0-9][0-9]:[0-9][0-9])
+            t=$(date -u -d "$(date -u +%F) $1" +%s 2> /dev/null) || return 1
+            [ "$t" -lt "$(date +%s)" ] && t=$((t + 86400))
+            echo "$t" ;;
         *[!0-9]* | "") return 1 ;;
         *) echo "$1" ;;
     esac
@@ -66,18 +77,19 @@ start() {  # SWEEP ALGO SEED
 }
 
 next() {  # END_EPOCH
-    local end=$1 s pair name rest need algo
-    for s in 0 1 2 3 4 5 6 7 8 9; do
-        for pair in "sac:$SAC_MIN:sac-s$s" "ebeac:0.1:$EBEAC_MIN:ebeac-eps0.1-distance+alignment+grasp-s$s"; do
-            name=${pair##*:}; rest=${pair%:*}; need=${rest##*:}; algo=${rest%:*}
-            done_or_running v1-main "$name" "$algo" "$s" results/v1-main/trials && continue
-            if [ $(($(date +%s) + need * 60)) -le "$end" ]; then
-                say "part 1: $name can finish by $(date -u -d "@$end" +%H:%M) ($need min); starting it"
-                start v1-main "$algo" "$s"
-            fi
-            say "part 1: $name cannot finish by $(date -u -d "@$end" +%H:%M) ($need min); part 2"
-            break 2
-        done
+    local end=$1 s pair name rest need algo sweep
+    for entry in $(for s in 0 1 2 3 4 5 6 7 8 9; do
+                       echo "v1-main:sac:$SAC_MIN:sac-s$s:$s v1-main:ebeac:0.1:$EBEAC_MIN:ebeac-eps0.1-distance+alignment+grasp-s$s:$s"
+                   done; for s in 0 1 2 3 4; do echo "v1-main-crossq:crossq:$CROSSQ_MIN:crossq-s$s:$s"; done); do
+        IFS=: read -r sweep rest <<< "$entry"
+        s=${rest##*:}; rest=${rest%:*}; name=${rest##*:}; rest=${rest%:*}; need=${rest##*:}; algo=${rest%:*}
+        done_or_running "$sweep" "$name" "$algo" "$s" results/v1-main/trials && continue
+        if [ $(($(date +%s) + need * 60)) -le "$end" ]; then
+            say "part 1: $name can finish by $(date -u -d "@$end" +%H:%M) ($need min); starting it"
+            start "$sweep" "$algo" "$s"
+        fi
+        say "part 1: $name cannot finish by $(date -u -d "@$end" +%H:%M) ($need min); part 2"
+        break
     done
     for s in 0 1 2 3 4; do
         for pair in "diayn:diayn-s$s" "ebeac-diayn:0.2:ebeac-diayn-eps0.2-distance+alignment+grasp-s$s"; do
@@ -97,11 +109,14 @@ if [ "${1:-}" = --core ]; then
     dir=$2
     end=$(epoch "$3") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$3'" >&2; exit 2; }
     [ -f "$dir/trial.json" ] || { echo "v1_next.sh: no trial at $dir (no trial.json)" >&2; exit 2; }
-    until [ "$(status "$dir/trial.json")" = finished ]; do sleep 30; done
-    say "$dir finished"
+    # until it ends (finished, failed or interrupted: the core is free either way) or the session nearly has
+    while [ "$(status "$dir/trial.json")" = running ] && [ $(($(date +%s) + 300)) -lt "$end" ]; do sleep 30; done
+    say "$dir: $(status "$dir/trial.json")"
     for _ in 1 2 3 4 5 6 7 8; do
         [ $(($(date +%s) + 300)) -ge "$end" ] && break
-        bash "$0" "$end" || break
+        bash "$self" "$end"
+        rc=$?
+        [ $rc -eq 0 ] || { say "v1_next.sh $end exited $rc; this core gets nothing more"; break; }
         sleep 20
     done
     exit 0

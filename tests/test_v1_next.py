@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -31,7 +32,8 @@ def _trial(tree: Path, folder: str, name: str, status: str) -> None:
 def _next(tree: Path, minutes_left: float, *args: str) -> subprocess.CompletedProcess:
     end = str(int(time.time() + minutes_left * 60))
     return subprocess.run(["bash", "sweeps/v1_next.sh", *(args or (end,))], cwd=tree, capture_output=True, text=True,
-                          env={"PATH": "/usr/bin:/bin", "V1_DRY_RUN": "1"}, timeout=60)  # fmt: skip
+                          env={"PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin", "V1_DRY_RUN": "1"},
+                          timeout=60)  # fmt: skip
 
 
 def _cmd(algo_seed: str, sweep: str = "v1-main") -> str:
@@ -46,10 +48,33 @@ def test_part_one_seed_major_when_it_can_finish(tree):
     _trial(tree, "runs/sweeps/v1-main", f"{E}-s0", "finished")  # finished on this machine, not yet saved
     _trial(tree, "runs/sweeps/v1-main", "sac-s1", "running")  # a stale status (no process runs it): rerun
     assert _next(tree, 200).stdout == _cmd("sac 1")
-    assert _next(tree, 73).stdout == _cmd("sac 1") and _next(tree, 71).stdout == _cmd("diayn 0", "v1-diayn")
+    assert _next(tree, 76).stdout == _cmd("sac 1") and _next(tree, 74).stdout == _cmd("diayn 0", "v1-diayn")
     _trial(tree, "results/v1-main/trials", "sac-s1", "finished")
-    assert _next(tree, 106).stdout == _cmd("ebeac:0.1 1")  # EBE-AC(0.1) needs 105 minutes
-    assert _next(tree, 104).stdout == _cmd("diayn 0", "v1-diayn")
+    assert _next(tree, 111).stdout == _cmd("ebeac:0.1 1")  # EBE-AC(0.1) needs 110 minutes
+    # the next part-1 trial cannot finish: part 2, not a later (shorter) part-1 trial such as SAC s2
+    assert _next(tree, 109).stdout == _cmd("diayn 0", "v1-diayn")
+
+
+def test_crossq_after_the_main_sweep_and_a_running_trial_is_skipped(tree):
+    for s in range(10):
+        for name in (f"sac-s{s}", f"{E}-s{s}"):
+            _trial(tree, "results/v1-main/trials", name, "finished")
+    assert _next(tree, 111).stdout == _cmd("crossq 0", "v1-main-crossq")
+    assert _next(tree, 109).stdout == _cmd("diayn 0", "v1-diayn")
+    # a process of this checkout runs CrossQ s0 (its status may still say nothing): the next is CrossQ s1
+    fake = tree / "bin" / "ebeac-sweep"
+    fake.parent.mkdir()
+    fake.write_text("#!/bin/bash\nsleep 60\n")
+    fake.chmod(0o755)
+    args = ["sweeps/v1-main-crossq.yaml", "--algos", "crossq", "--seeds", "0", "--max-trials", "1"]
+    proc = subprocess.Popen([str(fake), *args], cwd=tree)
+    try:
+        time.sleep(0.3)
+        assert _next(tree, 111).stdout == _cmd("crossq 1", "v1-main-crossq")
+    finally:
+        proc.kill()
+        proc.wait()
+    assert _next(tree, 111).stdout == _cmd("crossq 0", "v1-main-crossq")
 
 
 def test_part_two_when_part_one_cannot_finish(tree):
@@ -58,13 +83,13 @@ def test_part_two_when_part_one_cannot_finish(tree):
     _trial(tree, "runs/sweeps/v1-diayn", "diayn-s1", "unfinished")
     done = _next(tree, 30)
     assert done.stdout == _cmd("diayn 1", "v1-diayn")
-    assert "part 1: sac-s0 cannot finish by" in done.stderr and "(72 min); part 2" in done.stderr
+    assert "part 1: sac-s0 cannot finish by" in done.stderr and "(75 min); part 2" in done.stderr
     assert not (tree / "logs" / "chain.log").exists() or not (tree / "logs" / "chain.log").read_text()  # dry run
 
 
 def test_nothing_left_and_bad_end(tree):
     for s in range(10):
-        for name in (f"sac-s{s}", f"{E}-s{s}"):
+        for name in (f"sac-s{s}", f"{E}-s{s}") + ((f"crossq-s{s}",) if s < 5 else ()):
             _trial(tree, "results/v1-main/trials", name, "finished")
     for s in range(5):
         for name in (f"diayn-s{s}", f"{C}-s{s}"):

@@ -36,9 +36,12 @@ TASK_IDS = [task_id for task_id, _, _ in drake_env.TASKS if not task_id.endswith
 
 
 REWARD_SLOPE = 25.0
-"""A bound on how far a task's reward moves per metre of observation error: its steepest term, v3/v4's
-``0.25 (1 - tanh(20 d)) + 0.25 (1 - tanh(5 d))``, moves 6.25 per metre of ``d``, and ``d`` is a distance between two
-observed points, each off by at most the observation's error in each of 3 coordinates (6.25 · 2 · √3 < 22)."""
+"""A bound on how far a task's per-step reward moves per unit of observation error (the largest difference in any
+observed value). Its terms, one branch at a time: v3/v4's ``0.25 (1 - tanh(5 d)) + 0.25 (1 - tanh(20 d))`` moves
+6.25 per metre of ``d``, a distance between two observed points each off by at most the error in 3 coordinates, so
+6.25 · 2 · √3 < 22; their open fraction, 0.25 per 2 cm of one finger coordinate, 12.5; OffCentreLift's tilt term,
+0.4 per 90° of tilt, about 1 per unit of quaternion component, beside its CoM distance (a point within 6 cm of the
+box's centre, so its error is within a few times the observation's)."""
 
 
 def assert_replays(observations, rewards, recorded, recorded_rewards, z, recorded_z, starts, exact=None,

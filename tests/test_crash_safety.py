@@ -323,7 +323,7 @@ def test_a_resumed_run_logs_every_training_episode_once(whole, tmp_path):
 
 def test_p_values_decide_unrounded_and_the_monte_carlo_one_is_never_zero():
     from ebeac.analysis.compare import PValue
-    from ebeac.analysis.paper import _verdict
+    from ebeac.analysis.paper import verdict as _verdict
     from ebeac.analysis.stats import permutation_p_value
 
     a, b = [0.2, 0.4, 0.5, 0.6], [0.0, 0.1, 0.1, 0.1, 0.2, 0.2, 0.3, 0.5, 0.5]

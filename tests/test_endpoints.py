@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ebeac.analysis import endpoints, learnability
-from ebeac.analysis.compare import PValue
+from ebeac.analysis.compare import PValue, p_text
 from tests.fake_runs import write_run
 
 
@@ -149,7 +149,7 @@ def test_verdict_rule_on_the_unrounded_p_values():
     assert endpoints.verdict([_row(0.01, 0.99), _row(0.02, 0.99), _row(0.04, 0.97)]) == "supported"
     assert endpoints.verdict([_row(0.01, 0.99), _row(0.99, 0.01)]) == "contradicted"
     assert endpoints.verdict([]) == "not established"
-    assert endpoints._p(PValue(just_above)) == "0.050001" and endpoints._p(PValue(just_below)) == "0.049996"
+    assert p_text(PValue(just_above)) == "0.050001" and p_text(PValue(just_below)) == "0.049996"
 
 
 def test_verdict_line_under_the_table(tmp_path, capsys):

@@ -80,3 +80,9 @@ class PValue(float):
 
 def exact_p(p: float) -> float:
     return getattr(p, "exact", p)
+
+
+def p_text(p: float) -> str:
+    """The unrounded p to 6 decimals: every step of 1/184,756 (10 runs against 10) shows, so no p above 0.05 prints
+    as 0.05."""
+    return f"{exact_p(p):.6f}"

@@ -14,7 +14,7 @@ short of their ``total_steps`` (with ``--budget``: short of it) are left out unl
 arm's seeds are listed.
 
 ``--verdict CLAIM`` adds the plans' verdict on CLAIM over the call's comparisons, taken on the unrounded p-values
-(:func:`verdict`).
+(:func:`ebeac.analysis.paper.verdict`, the rule ``ebeac-report``'s claims use).
 
 The plans in ``docs/plans/`` name their primary and secondary endpoints as such commands. Nothing here imports
 torch.
@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ebeac.analysis.compare import METRIC_TEXT, compare, exact_p
+from ebeac.analysis.compare import METRIC_TEXT, compare, exact_p, p_text
+from ebeac.analysis.paper import SIGNIFICANCE, verdict
 from ebeac.analysis.runs import HEADLINE_SUCCESS, Run, find_runs, finished, group_runs, load_run
 
 
@@ -99,30 +100,12 @@ def endpoint_rows(arms: dict[str, list[Run]], comparisons: list[tuple[str, str, 
     return rows
 
 
-ALPHA = 0.05
-"""The plans' level: a one-sided test counts when its p-value is at most this."""
-
-
-def verdict(rows: list[dict]) -> str:
-    """The plans' rule over a claim's comparisons (docs/plans/v1-*.md): *supported* if every "A better" test has
-    p <= :data:`ALPHA`; else *contradicted* if any "B better" test has; else *not established*."""
-    if rows and all(exact_p(r["p_value_a_better"]) <= ALPHA for r in rows):
-        return "supported"
-    if any(exact_p(r["p_value_b_better"]) <= ALPHA for r in rows):
-        return "contradicted"
-    return "not established"
-
-
 def verdict_text(claim: str, rows: list[dict]) -> str:
-    a = sum(exact_p(r["p_value_a_better"]) <= ALPHA for r in rows)
-    b = sum(exact_p(r["p_value_b_better"]) <= ALPHA for r in rows)
-    return (f"Verdict on {claim}: **{verdict(rows)}** ({a} of {len(rows)} comparisons have p (A better) <= {ALPHA}, "
-            f"{b} have p (B better) <= {ALPHA}; supported: all A better; contradicted: not that, and any B better; "
-            "else not established).")  # fmt: skip
-
-
-def _p(p) -> str:
-    return f"{exact_p(p):.6f}"
+    a = sum(exact_p(r["p_value_a_better"]) <= SIGNIFICANCE for r in rows)
+    b = sum(exact_p(r["p_value_b_better"]) <= SIGNIFICANCE for r in rows)
+    return (f"Verdict on {claim}: **{verdict(rows)}** ({a} of {len(rows)} comparisons have p (A better) <= "
+            f"{SIGNIFICANCE}, {b} have p (B better) <= {SIGNIFICANCE}; supported: all A better; contradicted: not "
+            "that, and any B better; else not established).")  # fmt: skip
 
 
 def markdown(rows: list[dict], arms: dict[str, list[Run]], with_holm: bool = False) -> str:
@@ -133,9 +116,9 @@ def markdown(rows: list[dict], arms: dict[str, list[Run]], with_holm: bool = Fal
     lines = [head, "|" + "---|" * (10 if with_holm else 9)]
     for i, r in enumerate(rows):
         line = (f"| {r['a']} | {r['b']} | {r['metric']} | {r['n_a']} / {r['n_b']} | {r['a_value']} | "
-                f"{r['b_value']} | {r['p_a_better_ci95']} | {_p(r['p_value_a_better'])} | "
-                f"{_p(r['p_value_b_better'])} |")  # fmt: skip
-        lines.append(line + (f" {_p(adjusted[i])} |" if with_holm else ""))
+                f"{r['b_value']} | {r['p_a_better_ci95']} | {p_text(r['p_value_a_better'])} | "
+                f"{p_text(r['p_value_b_better'])} |")  # fmt: skip
+        lines.append(line + (f" {p_text(adjusted[i])} |" if with_holm else ""))
     if with_holm:
         lines += ["", f"Holm: adjusted over the {len(rows)} comparisons of this table (family-wise error)."]
     lines += ["", "Runs:"]

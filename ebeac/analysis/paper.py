@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ebeac.analysis.compare import compare, exact_p, per_run
+from ebeac.analysis.compare import compare, exact_p, p_text, per_run
 from ebeac.analysis.output import markdown, remove_stale, write_rows, write_text_atomically
 from ebeac.analysis.runs import algo_label
 from ebeac.config import TrainConfig
@@ -22,7 +22,10 @@ SIGNIFICANCE = 0.05
 """A comparison counts when its one-sided permutation p-value is at most this (the rule fixed before the runs)."""
 
 
-def _verdict(rows: list[dict], contradicted: bool = False) -> str:
+def verdict(rows: list[dict], contradicted: bool = False) -> str:
+    """The rule over a claim's comparisons (also the plans', ``ebeac.analysis.endpoints --verdict``): *contradicted*
+    if ``contradicted`` or any "B better" p <= :data:`SIGNIFICANCE`; else *supported* if every "A better" p is; else
+    *not established*. On the unrounded p-values."""
     if contradicted or any(exact_p(r["p_value_b_better"]) <= SIGNIFICANCE for r in rows):
         return "contradicted"
     if rows and all(exact_p(r["p_value_a_better"]) <= SIGNIFICANCE for r in rows):
@@ -72,17 +75,17 @@ def claim_rows(groups, diayn_lambda: float | None = None) -> tuple[list[dict], l
     c1 = [add(text1, a, b, m2) for a in (ebeac, combo) for b in (sac, diayn)]
     c1 = [r for r in c1 if r is not None]
     if c1:
-        verdicts.append({"claim": text1, "verdict": _verdict(c1), "comparisons": len(c1)})
+        verdicts.append({"claim": text1, "verdict": verdict(c1), "comparisons": len(c1)})
     text2 = "2. SAC stalls in Range 2 (reaches it, never Range 3)"
     if sac in by_label:
         c2 = [r for r in (add(text2, ebeac, sac, m3), add(text2, ebeac, sac, "final_success")) if r]
         sac_r2, sac_r3 = per_run(by_label[sac], m2), per_run(by_label[sac], m3)
-        verdict = _verdict(c2, contradicted=bool(np.isfinite(sac_r3).any()))
-        if verdict == "supported" and not np.isfinite(sac_r2).all():
-            verdict = "not established"
+        v2 = verdict(c2, contradicted=bool(np.isfinite(sac_r3).any()))
+        if v2 == "supported" and not np.isfinite(sac_r2).all():
+            v2 = "not established"
         verdicts.append({
             "claim": text2,
-            "verdict": verdict,
+            "verdict": v2,
             "comparisons": len(c2),
             "detail": f"SAC reached Range 2 in {int(np.isfinite(sac_r2).sum())}/{sac_r2.size} seeds, "
             f"Range 3 in {int(np.isfinite(sac_r3).sum())}/{sac_r3.size} ({'training' if train else 'evaluation'})",
@@ -93,7 +96,7 @@ def claim_rows(groups, diayn_lambda: float | None = None) -> tuple[list[dict], l
         c3 = [add(text3, combo, b, metric) for b in others for metric in ("final_success", "mean_success")]
         c3 = [r for r in c3 if r is not None]
         if c3:
-            verdicts.append({"claim": text3, "verdict": _verdict(c3), "comparisons": len(c3)})
+            verdicts.append({"claim": text3, "verdict": verdict(c3), "comparisons": len(c3)})
     return rows, verdicts
 
 
@@ -122,7 +125,7 @@ def write_claims(groups, out: Path, diayn_lambda: float | None = None, partial: 
         remove_stale(out, ("claims.md", "claims.csv"))
         return ""
     if partial:
-        rows = [{**r, **{k: f"{exact_p(r[k]):.6f}" for k in ("p_value_a_better", "p_value_b_better")}} for r in rows]
+        rows = [{**r, **{k: p_text(r[k]) for k in ("p_value_a_better", "p_value_b_better")}} for r in rows]
         for v in verdicts:
             pairs = sorted({f"{r['a']} vs {r['b']}" for r in rows if r["claim"] == v["claim"]})
             v["detail"] = "; ".join(

@@ -42,11 +42,11 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 """Named overrides of the defaults.
 
-``smoke`` finishes in under a minute on Pick-and-Lift. ``fast`` is one run using the whole 2-core machine: half an
-update per env step, bfloat16 matmul inputs where the CPU has bf16 hardware (a no-op elsewhere), and one collector
-process stepping the env on one core while the learner updates on the others (``torch_threads`` = the cores this
-process may use, less one: 1 on a 2-core machine). Measured on the AMD EPYC (no bf16),
-EBE-AC on Pick-and-Lift, env steps/s (``benchmarks/train_throughput.py --utd 0.5 --precision highest --modes
+``smoke`` finishes in under a minute on Pick-and-Lift (v1, the default env). ``fast`` is one run using the whole
+2-core machine: half an update per env step, bfloat16 matmul inputs where the CPU has bf16 hardware (a no-op
+elsewhere), and one collector process stepping the env on one core while the learner updates on the others
+(``torch_threads`` = the cores this process may use, less one: 1 on a 2-core machine). Measured on the AMD EPYC (no
+bf16), EBE-AC on Pick-and-Lift-v0, env steps/s (``benchmarks/train_throughput.py --utd 0.5 --precision highest --modes
 sequential,overlap,collectors1 --threads 1,2``, ``results/amd/train_throughput_modes.txt``, medians of two rounds on
 a shared machine): in process with 1
 learner thread 44, with 2 threads 67, overlap 39 / 57, one collector 69 with 1 learner thread (1.56x) and 64 with
@@ -61,8 +61,12 @@ class TrainConfig:
 
     algo: str = "ebeac"
     """Learner: ``sac`` | ``ebeac`` | ``diayn`` (SAC + DIAYN add-on) | ``ebeac-diayn`` (:mod:`ebeac.algos.registry`)."""
-    env_id: str = "drake_env/PickAndLift-v0"
-    """Gymnasium id. ``drake_env/...`` ids are registered by importing ``drake_env`` (done lazily)."""
+    env_id: str = "drake_env/PickAndLift-v1"
+    """Gymnasium id. ``drake_env/...`` ids are registered by importing ``drake_env`` (done lazily). Choice:
+    ``PickAndLift-v1``, whose grasp means holding the cube between the pads (``drake_env.grasp``). ``PickAndLift-v0``
+    (the default until 2026-12-23) also counts the pads pressing on the cube from above as a grasp, which a policy
+    can learn instead of lifting (``tests/test_grasp.py``). v0 stays registered and unchanged: every run's
+    ``config.json`` and every sweep file names its env, and a sweep whose trials ran on another env is refused."""
     heuristics: str = "distance,alignment,grasp"
     """Comma-separated heuristic set building z = f(s), in that order. Ignored (treated as empty) by sac/diayn."""
     epsilon: float | None = None

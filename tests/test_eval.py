@@ -20,6 +20,9 @@ from tests.browser import screenshot
 from tests.hardware import bf16_matmul_hardware, cpu_name, medium_matmul_effect
 from tests.test_replay import scene_pixels
 
+ENV = TrainConfig().env_id
+"""The default env, which the run below trains on (no ``env_id`` given), as a user's run does."""
+
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
@@ -80,15 +83,13 @@ def test_ebeac_eval_bad_flags_exit_2(run_dir, capsys, flags, needle):
 def test_load_agent_acts_on_single_and_vectorised_observations(run_dir):
     agent = load_agent(run_dir)
     spec = "distance,alignment,grasp"
-    env = heuristics.HeuristicObservation(gym.make("drake_env/PickAndLift-v0"), spec)
+    env = heuristics.HeuristicObservation(gym.make(ENV), spec)
     obs, _ = env.reset(seed=0)
     for policy in ("pi_s", "pi_z"):
         action = agent.act(obs, deterministic=True, policy=policy)
         assert action.shape == (4,) and env.action_space.contains(action.astype(np.float32))
     assert np.array_equal(agent.act(obs), agent.act(obs))  # deterministic
-    envs = gym.vector.SyncVectorEnv(
-        [lambda: heuristics.HeuristicObservation(gym.make("drake_env/PickAndLift-v0"), spec) for _ in range(2)]
-    )
+    envs = gym.vector.SyncVectorEnv([lambda: heuristics.HeuristicObservation(gym.make(ENV), spec) for _ in range(2)])
     batch, _ = envs.reset(seed=[0, 1])
     actions = agent.act(batch, policy="pi_z")
     assert actions.shape == (2, 4)
@@ -103,7 +104,7 @@ def test_q_value_is_the_min_of_the_policys_twin_critics(run_dir):
     import torch
 
     agent = load_agent(run_dir)
-    env = heuristics.HeuristicObservation(gym.make("drake_env/PickAndLift-v0"), "distance,alignment,grasp")
+    env = heuristics.HeuristicObservation(gym.make(ENV), "distance,alignment,grasp")
     obs, _ = env.reset(seed=3)
     env.close()
     a = agent.act(obs, policy="pi_z")

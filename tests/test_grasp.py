@@ -56,6 +56,23 @@ def test_press_from_above_was_grasped_in_v0():
     assert grasped[25:].all() and (rewards[25:] > 0.5).all()  # the loophole v1 closes
 
 
+def test_the_main_commands_env_cannot_be_grasped_by_pressing():
+    """``ebeac-train --heuristics distance,alignment,grasp`` (the README's main command, no ``--env``) trains on an
+    env whose grasp the press from above does not pass: v1's, not v0's."""
+    from ebeac.config import TrainConfig
+    from ebeac.run.cli import build_parser
+
+    args = vars(build_parser().parse_args(["--heuristics", "distance,alignment,grasp"]))
+    env_id = TrainConfig(**args).env_id
+    env = gym.make(env_id)
+    try:
+        for seed in range(2):
+            grasped, rewards = press(env, seed)
+            assert not grasped.any() and (rewards < 0).all(), env_id
+    finally:
+        env.close()
+
+
 def test_expert_grasp_is_grasped(v1):
     base = v1.unwrapped
     results = run_episodes(v1, Expert(v1), 20, seed=100)

@@ -106,7 +106,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="ebeac-expert", description="Run the scripted expert and print its success rate."
     )
-    parser.add_argument("--env", default="drake_env/PickAndLift-v0", choices=[t[0] for t in drake_env.TASKS])
+    parser.add_argument(
+        "--env",
+        default="drake_env/PickAndLift-v1",
+        choices=[t[0] for t in drake_env.TASKS],
+        help="task id (default: drake_env/PickAndLift-v1, ebeac-train's default env)",
+    )
     parser.add_argument("--grasp-at", choices=["com", "centre"], help="v1 tasks: grasp at the CoM or the centre")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)

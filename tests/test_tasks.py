@@ -382,3 +382,19 @@ def test_rgb_array_render_shows_a_v1_scene():
     assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8 and frame.std() > 10
     changed = np.abs(frame.astype(int) - frames["drake_env/PickAndLift-v1"]).max(axis=2) > 30
     assert changed.sum() > 100  # the scenes differ where Stack's second cube is drawn
+
+
+def test_ebeac_expert_cli_defaults_to_ebeac_trains_env(capsys):
+    """``ebeac-expert`` with no ``--env`` runs the task ``ebeac-train`` trains on by default, prints one line, and
+    refuses a bad ``--episodes`` in one line with exit status 2."""
+    from drake_env.scripted import main
+    from ebeac.config import TrainConfig
+
+    assert main(["--episodes", "2", "--seed", "5"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    head = f"{TrainConfig().env_id}: expert success rate 100% over 2 episodes, mean return "
+    assert len(out) == 1 and out[0].startswith(head), out
+    assert float(out[0][len(head) :]) > 100.0  # success adds +110 (Range 3)
+    assert main(["--episodes", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["ebeac-expert: --episodes must be at least 1"]

@@ -51,8 +51,8 @@ sequential,overlap,collectors1 --threads 1,2``, ``results/amd/train_throughput_m
 a shared machine): in process with 1
 learner thread 44, with 2 threads 67, overlap 39 / 57, one collector 69 with 1 learner thread (1.56x) and 64 with
 2 (threads and the collector then share the cores). ``fast-shared`` is the same without the collector, for two runs
-side by side (one core each; what sweeps do): the setting that reached 80% success within 18–26 minutes on the
-Xeon with two runs sharing the machine (RESULTS.md)."""
+side by side (one core each; what sweeps do): the setting that reached 80% success on PickAndLift-v0 within 18–26
+minutes on the Xeon with two runs sharing the machine (RESULTS.md)."""
 
 
 @dataclass
@@ -64,9 +64,10 @@ class TrainConfig:
     env_id: str = "drake_env/PickAndLift-v1"
     """Gymnasium id. ``drake_env/...`` ids are registered by importing ``drake_env`` (done lazily). Choice:
     ``PickAndLift-v1``, whose grasp means holding the cube between the pads (``drake_env.grasp``). ``PickAndLift-v0``
-    (the default until 2026-12-23) also counts the pads pressing on the cube from above as a grasp, which a policy
-    can learn instead of lifting (``tests/test_grasp.py``). v0 stays registered and unchanged: every run's
-    ``config.json`` and every sweep file names its env, and a sweep whose trials ran on another env is refused."""
+    (the default until 2026-12-23) also counts the pads pressing on the cube from above as a grasp, which pays
+    over +0.5 a step without holding it (``tests/test_grasp.py``). v0 stays registered and unchanged: every run's
+    ``config.json`` names its env, every committed sweep file names one, and a sweep trial whose settings (its
+    ``config.json``, or that lost, its checkpoint's copy) differ from its sweep file's is refused."""
     heuristics: str = "distance,alignment,grasp"
     """Comma-separated heuristic set building z = f(s), in that order. Ignored (treated as empty) by sac/diayn."""
     epsilon: float | None = None

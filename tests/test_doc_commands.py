@@ -1,17 +1,22 @@
 """Every command README.md and RESULTS.md show names a program that exists and only flags that program accepts.
 
-The commands are read from the files themselves: its ``bash`` blocks (``\\`` continuations joined, ``#`` comments cut),
-``$ ``-prompted lines of its output blocks, and inline code spans, wherever they start with one of the project's
-programs (``ebeac-*``, ``python -m MODULE``, ``python PATH.py``). Each program's ``--help`` is run once; a flag a
-file gives that the help does not list (a renamed or removed flag) fails, naming the file and line. Flags after a
-lone ``--`` belong to another program (``time_to_success.py ... -- EXTRA ebeac-train FLAGS``) and are checked
-against that one when it is named, else skipped.
+The commands are read from the files themselves: their ``bash`` blocks (``\\`` continuations joined, ``#`` comments
+cut), ``$ ``-prompted lines of their output blocks, and inline code spans (paired within a paragraph, so a span may
+run over a line break), wherever one of the project's programs (``ebeac-*``, ``python -m MODULE``, ``python
+PATH.py``, ``bash PATH.sh``) starts a command: at the start, after ``&&``, ``;``, ``|`` or ``do``, and after the
+prefixes ``nice -n N``, ``nohup``, ``time``, ``timeout [-s SIG] N`` and ``VAR=value``. Each program's ``--help`` is
+run once (only where a file gives it flags: a script without options would run instead), and the flags on its option
+lines are what it accepts; a flag a file gives that is not among them (a renamed or removed flag) fails, naming the
+file and line. Flags after a lone ``--`` go to ``ebeac-train`` (``time_to_success.py ... -- EXTRA ebeac-train
+FLAGS``). A bash script's file must exist; its arguments are its own and are not checked.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import os
 import re
+import shutil
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -23,72 +28,101 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ("README.md", "RESULTS.md")
 SCRIPTS = ("ebeac-train", "ebeac-eval", "ebeac-expert", "ebeac-sweep", "ebeac-plot", "ebeac-report")
 _PROGRAMS = "|".join(SCRIPTS) + r"|python3? -m [\w.]+|python3? [\w./-]+\.py|bash [\w./-]+\.sh"
-_PROGRAM = re.compile(r"(?:^|&& |; )((?:" + _PROGRAMS + r")\b)(.*)")
+_PREFIX = r"(?:(?:nice -n -?\d+|nohup|time|timeout(?: -s \w+)? \d+\w?|[A-Z_][A-Z0-9_]*=\S*) )*"
+_PROGRAM = re.compile(r"(?:^|&& |; |\| |\bdo )" + _PREFIX + r"((?:" + _PROGRAMS + r")\b)([^;&|]*)")
 _FLAG = re.compile(r"(?<![\w-])(--[a-z][a-z0-9-]*)")
 
 
+def _commands_in(code: str) -> list[tuple[str, str]]:
+    return _PROGRAM.findall(code.strip())
+
+
 def readme_commands(text: str, name: str = "README.md") -> list[tuple[str, str, str]]:
-    """``("FILE line N", program, the rest of the line)`` for every command of a Markdown file (the module doc)."""
+    """``("FILE line N", program, the rest of its command)`` for every command of a Markdown file (the module doc)."""
     out: list[tuple[str, str, str]] = []
     lines = text.splitlines()
     fence: str | None = None
+    paragraph: list[tuple[int, str]] = []
+
+    def spans() -> None:  # the inline code spans of the paragraph so far, paired across its lines
+        joined = "\n".join(line for _, line in paragraph)
+        for match in re.finditer(r"`([^`]+)`", joined):
+            number = paragraph[0][0] + joined.count("\n", 0, match.start())
+            for program, rest in _commands_in(match.group(1).replace("\n", " ")):
+                out.append((f"{name} line {number}", program, rest))
+        paragraph.clear()
+
     i = 0
     while i < len(lines):
         number, line = i + 1, lines[i]
         i += 1
         if line.startswith("```"):
+            spans()
             fence = line[3:].strip() if fence is None else None
+            continue
+        if fence is None:
+            if line.strip():
+                paragraph.append((number, line))
+            else:
+                spans()
             continue
         if fence == "bash":
             while line.endswith("\\") and i < len(lines):
                 line, i = line[:-1] + " " + lines[i].strip(), i + 1
-            candidates = [re.split(r"\s+#", line, maxsplit=1)[0]]
-        elif fence is not None:
-            candidates = [line[2:]] if line.startswith("$ ") else []
+            code = re.split(r"(?:^|\s+)#", line, maxsplit=1)[0]
         else:
-            candidates = re.findall(r"`([^`]+)`", line)
-        for code in candidates:
-            for program, rest in _PROGRAM.findall(code.strip()):
-                out.append((f"{name} line {number}", program, rest.split(" && ")[0]))
+            code = line[2:] if line.startswith("$ ") else ""
+        out += [(f"{name} line {number}", program, rest) for program, rest in _commands_in(code)]
+    spans()
     return out
 
 
-def help_command(program: str) -> list[str]:
-    if program.startswith("ebeac-"):
-        return [str(Path(sys.executable).with_name(program)), "--help"]
-    words = program.split()
-    return [sys.executable, *words[1:], "--help"]
+def _console_script(program: str) -> str | None:
+    beside = Path(sys.executable).with_name(program)
+    return str(beside) if beside.is_file() else shutil.which(program)
 
 
 def missing(program: str) -> str | None:
-    """Why ``program`` cannot run here (no such script, module or console script), or None."""
+    """Why ``program`` cannot run here (no such console script, module or script file), or None."""
     words = program.split()
     if program.startswith("ebeac-"):
-        found = Path(sys.executable).with_name(program).is_file()
-    elif words[0] == "bash":
-        found = (ROOT / words[1]).is_file()
+        found = _console_script(program) is not None
     elif words[1] == "-m":
-        found = importlib.util.find_spec(words[2]) is not None
+        try:
+            found = importlib.util.find_spec(words[2]) is not None
+        except ImportError:  # a dotted name whose parent package is missing
+            found = False
     else:
         found = (ROOT / words[1]).is_file()
     return None if found else f"`{program}` does not exist"
+
+
+def option_flags(help_text: str) -> set[str]:
+    """The long flags on the option lines of an argparse ``--help`` (``  -s, --seed SEED   help ...``), not the ones
+    its prose mentions."""
+    flags = set()
+    for line in help_text.splitlines():
+        if line.startswith("  -"):
+            flags |= set(_FLAG.findall(re.split(r"(?<=\S)  +", line.strip(), maxsplit=1)[0] + " "))
+    return flags
 
 
 def accepted_flags(program: str) -> set[str] | str:
     """The long flags ``program --help`` lists, or why they could not be read."""
     if why := missing(program):
         return why
-    result = subprocess.run(help_command(program), cwd=ROOT, capture_output=True, text=True, timeout=300)
+    words = program.split()
+    command = [_console_script(program)] if program.startswith("ebeac-") else [sys.executable, *words[1:]]
+    env = {**os.environ, "COLUMNS": "200"}  # one option per line, whatever the terminal
+    result = subprocess.run([*command, "--help"], cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
     if result.returncode != 0:
         return f"`{program} --help` exited {result.returncode}: {result.stderr.strip().splitlines()[-1:]}"
-    return set(_FLAG.findall(result.stdout)) | {"--help"}
+    return option_flags(result.stdout) | {"--help"}
 
 
 @pytest.fixture(scope="module")
 def commands():
     found = [c for name in DOCS for c in readme_commands((ROOT / name).read_text(), name)]
-    # --help only where a file gives flags: a script without options (probe_set_down.py) would run instead
-    # and not for a bash script (no --help convention: its flags are left unchecked, its file is checked)
     with_flags = {p for _, p, rest in found if _FLAG.search(rest) and not p.startswith("bash ")}
     with_flags = sorted(with_flags | {"ebeac-train"})
     with ThreadPoolExecutor(max_workers=2) as pool:
@@ -108,39 +142,48 @@ def problems(found: list[tuple[str, str, str]], flags: dict[str, set[str] | str 
         if flags[program] is None:  # a bash script: its file exists, its arguments are its own
             continue
         own, _, other = f" {rest} ".partition(" -- ")
-        checks = [(program, own)]
-        if "ebeac-train" in program or "time_to_success" in program:
-            checks.append(("ebeac-train", other))  # the extra flags go to ebeac-train
+        checks = [(program, own), ("ebeac-train", other)]  # after a lone --: flags for ebeac-train
         for prog, part in checks:
             for flag in _FLAG.findall(part):
                 if flag not in flags[prog]:
-                    out.append(f"{where}: `{program}{rest}`: {flag} is not in `{prog} --help`")
+                    out.append(f"{where}: `{program}{rest.rstrip()}`: {flag} is not in `{prog} --help`")
     return out
 
 
-def test_readme_commands_use_existing_programs_and_flags(commands):
+def test_readme_and_results_commands_use_existing_programs_and_flags(commands):
     found, flags = commands
     assert not (bad := problems(found, flags)), "\n".join(bad)
 
 
-def test_the_reader_finds_the_readmes_main_commands(commands):
-    """The reader is not vacuous: it finds the README's two quick-start programs, the sweeps, the report and
-    the benchmarks, and it catches a made-up flag."""
+def test_the_reader_finds_the_commands_and_catches_bad_ones(commands):
+    """The reader is not vacuous: it finds the README's main command and each kind of program, and it catches a
+    made-up flag (in a block, in a span over a line break, after a prefix), a flag only the help's prose names, and
+    a missing program."""
     found, flags = commands
     programs = {p for _, p, _ in found}
-    assert {"ebeac-train", "ebeac-sweep", "ebeac-report", "ebeac-plot", "ebeac-expert", "ebeac-eval"} <= programs
+    assert set(SCRIPTS) <= programs
     assert sum(p.startswith("python benchmarks/") for p in programs) >= 10
-    assert {"bash sweeps/v1.sh", "bash results/v1-main/make.sh"} <= programs
+    assert any(p.startswith("python -m ") for p in programs) and any(p.startswith("bash ") for p in programs)
     assert any(p == "ebeac-train" and rest.strip() == "--heuristics distance,alignment,grasp" for _, p, rest in found)
     assert "--heuristics" in flags["ebeac-train"] and "--no-such-flag" not in flags["ebeac-train"]
-    made_up = readme_commands("```bash\nebeac-train --no-such-flag 1 \\\n    --seed 2   # a comment --not-a-flag\n```")
-    assert made_up == [("README.md line 2", "ebeac-train", " --no-such-flag 1  --seed 2")]
-    assert problems(made_up, flags) == [
-        "README.md line 2: `ebeac-train --no-such-flag 1  --seed 2`: --no-such-flag is not in `ebeac-train --help`"
+    made_up = readme_commands(
+        "```bash\nebeac-train --no-such-flag 1 \\\n    --seed 2   # a comment --not-a-flag\n```\n"
+        "Then `nice -n 19 ebeac-sweep\nsweeps/x.yaml --no-sweep-flag` and `X=1 timeout -s INT 9 ebeac-eval --q-check`."
+    )
+    assert made_up == [
+        ("README.md line 2", "ebeac-train", " --no-such-flag 1  --seed 2"),
+        ("README.md line 5", "ebeac-sweep", " sweeps/x.yaml --no-sweep-flag"),
+        ("README.md line 6", "ebeac-eval", " --q-check"),
     ]
-    gone = readme_commands("`python benchmarks/no_such_benchmark.py`, `python -m no_such_module`, `bash no.sh -x`.")
+    assert problems(made_up[:2], flags | {"ebeac-sweep": accepted_flags("ebeac-sweep")}) == [
+        "README.md line 2: `ebeac-train --no-such-flag 1  --seed 2`: --no-such-flag is not in `ebeac-train --help`",
+        "README.md line 5: `ebeac-sweep sweeps/x.yaml --no-sweep-flag`: --no-sweep-flag is not in `ebeac-sweep --help`",
+    ]
+    prose = "usage: x [-h] [--seed SEED]\n\noptions:\n  -h, --help   show this\n  --seed SEED  see also --precision\n"
+    assert option_flags(prose) == {"--help", "--seed"}
+    gone = readme_commands("`python benchmarks/no_such_benchmark.py`, `python -m no_such.module`, `bash no.sh -x`.")
     assert problems(gone, {p: missing(p) or set() for _, p, _ in gone}) == [
         "README.md line 1: `python benchmarks/no_such_benchmark.py` does not exist",
-        "README.md line 1: `python -m no_such_module` does not exist",
+        "README.md line 1: `python -m no_such.module` does not exist",
         "README.md line 1: `bash no.sh` does not exist",
     ]

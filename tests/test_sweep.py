@@ -215,6 +215,45 @@ def test_a_failed_trial_with_a_checkpoint_goes_on_from_it_exactly(tmp_path, monk
     assert rows("broken") == rows("whole") and len(rows("whole")) == 3
 
 
+def test_a_checkpoint_of_other_settings_whose_config_json_is_lost_fails_its_trial_and_is_kept(tmp_path, monkeypatch):
+    """The driver compares a trial's config.json with the grid before the sweep starts; with config.json lost, the
+    resume takes the checkpoint's copy of the settings, so the worker compares those: a trial checkpointed with
+    other settings (here another seed) fails with one line naming the key, and its checkpoint is left untouched;
+    with the trial's own settings it then goes on from that checkpoint."""
+    from ebeac import checkpoint
+    from ebeac.config import TrainConfig
+    from ebeac.run import sweep
+
+    def config(seed):
+        return TrainConfig(
+            algo="sac", env_id="ebeac_test/Count-v0", total_steps=300, eval_every=100, learning_starts=50,
+            batch_size=16, hidden=16, eval_episodes=1, progress=False, tensorboard=False, replays=False, seed=seed,
+            run_dir=str(tmp_path / "trial"), extra={"sweep_trial": "trial"},
+        ).to_dict()  # fmt: skip
+
+    evaluate, calls = Trainer._evaluate, []
+
+    def failing_evaluate(self, *args):  # fails at the second evaluation: the checkpoint at 100 steps stays
+        calls.append(self.counters["env_steps"])
+        if len(calls) == 2:
+            raise RuntimeError("the worker died")
+        return evaluate(self, *args)
+
+    monkeypatch.setattr(Trainer, "_evaluate", failing_evaluate)
+    assert sweep.run_trial(config(3), 1)["status"] == "failed" and calls == [100, 200]
+    monkeypatch.setattr(Trainer, "_evaluate", evaluate)
+    state = tmp_path / "trial" / "checkpoints" / checkpoint.STATE_FILE
+    before = state.read_bytes()
+    (tmp_path / "trial" / "config.json").unlink()
+    record = sweep.run_trial(config(4), 1)
+    assert record["status"] == "failed" and "checkpoint was run with other settings" in record["error"]
+    assert "seed=3 (sweep: 4)" in record["error"] and "\n" not in record["error"]
+    assert state.read_bytes() == before
+    assert sweep.run_trial(config(3), 1)["status"] == "finished"
+    with open(tmp_path / "trial" / "metrics.csv") as f:
+        assert [int(r["env_steps"]) for r in csv.DictReader(f)] == [100, 200, 300]
+
+
 @pytest.mark.parametrize(
     "argv, needle",
     [

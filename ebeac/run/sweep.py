@@ -44,6 +44,7 @@ from ebeac.run.sweep_grid import (
     committed_finished,
     grid,
     progress,
+    same_settings,
     trial_status,
 )
 
@@ -78,6 +79,12 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
                     trainer = Trainer.resume(run_dir, overrides={**overrides, "progress": False}, lock=lock)
                 except CheckpointError as exc:
                     log.warning("trial %s: cannot resume (%s); starting it again", run_dir.name, exc)
+                if trainer is not None:  # its settings came from config.json or, that lost, the checkpoint's copy
+                    try:
+                        same_settings(run_dir.name, trainer.config, config_dict)
+                    except ValueError:  # the trial fails; its files and checkpoint stay as they are
+                        trainer.close()
+                        raise
             if trainer is None:
                 if any(p.name not in (".lock", STATUS_FILE) for p in run_dir.iterdir()):
                     _discard(run_dir)  # no usable checkpoint: start it again (the old files are kept aside)

@@ -116,6 +116,19 @@ _MAY_DIFFER = ("run_dir", "progress", "device", "tensorboard", "total_steps")
 """Config keys a trial's ``config.json`` may differ in from the grid (``total_steps`` only upwards)."""
 
 
+def same_settings(name: str, resumed: TrainConfig, grid_config: dict[str, Any]) -> None:
+    """``ValueError`` if trial ``name``, resumed from its checkpoint, would go on with other settings than the
+    grid's. :func:`check_existing` compares the trial's ``config.json`` before the sweep starts; this is the worker's
+    check, for a ``config.json`` that was lost or unreadable (the resume then takes the checkpoint's copy of the
+    settings). The trial fails and its checkpoint is kept."""
+    diffs = config_differences(resumed.to_dict(), TrainConfig.from_dict(grid_config).to_dict(), _MAY_DIFFER)
+    if diffs:
+        raise ValueError(
+            f"trial {name}'s checkpoint was run with other settings: {describe_differences(diffs, 'sweep')}; give "
+            f"the trial's settings or another --sweep-dir"
+        )
+
+
 def check_existing(name: str, cfg: TrainConfig) -> str:
     """Compare trial ``name``'s ``config.json`` (if any) with the grid's config: ``"same"``, ``"longer"`` (the grid
     asks for more ``total_steps``: the trial must run on) or ``"none"``; ``ValueError`` if they differ otherwise."""

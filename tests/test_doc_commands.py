@@ -7,8 +7,9 @@ PATH.py``, ``bash PATH.sh``) starts a command: at the start, after ``&&``, ``;``
 prefixes ``nice -n N``, ``nohup``, ``time``, ``timeout [-s SIG] N`` and ``VAR=value``. Each program's ``--help`` is
 run once (only where a file gives it flags: a script without options would run instead), and the flags on its option
 lines are what it accepts; a flag a file gives that is not among them (a renamed or removed flag) fails, naming the
-file and line. Flags after a lone ``--`` go to ``ebeac-train`` (``time_to_success.py ... -- EXTRA ebeac-train
-FLAGS``). A bash script's file must exist; its arguments are its own and are not checked.
+file and line. ``time_to_success.py``'s flags after a lone ``--`` are ``ebeac-train``'s (``-- EXTRA ebeac-train
+FLAGS``); other programs' flags after one are not checked. A bash script's file must exist; its arguments are its
+own and are not checked.
 """
 
 from __future__ import annotations
@@ -16,9 +17,9 @@ from __future__ import annotations
 import importlib.util
 import os
 import re
-import shutil
 import subprocess
 import sys
+import tomllib
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -77,9 +78,21 @@ def readme_commands(text: str, name: str = "README.md") -> list[tuple[str, str, 
     return out
 
 
-def _console_script(program: str) -> str | None:
+def _entry_point(program: str) -> str | None:
+    """``module:function`` of console script ``program`` in pyproject.toml, or None."""
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"].get(program)
+
+
+def _console_script(program: str) -> list[str] | None:
+    """How to run this checkout's ``program``: the console script beside this Python (the venv's), else its entry
+    point through this Python (never another install's script found on PATH); None if pyproject has no such one."""
+    if (target := _entry_point(program)) is None:
+        return None
     beside = Path(sys.executable).with_name(program)
-    return str(beside) if beside.is_file() else shutil.which(program)
+    if beside.is_file():
+        return [str(beside)]
+    module, function = target.split(":")
+    return [sys.executable, "-c", f"import sys; from {module} import {function}; sys.exit({function}())"]
 
 
 def missing(program: str) -> str | None:
@@ -112,7 +125,7 @@ def accepted_flags(program: str) -> set[str] | str:
     if why := missing(program):
         return why
     words = program.split()
-    command = [_console_script(program)] if program.startswith("ebeac-") else [sys.executable, *words[1:]]
+    command = _console_script(program) if program.startswith("ebeac-") else [sys.executable, *words[1:]]
     env = {**os.environ, "COLUMNS": "200"}  # one option per line, whatever the terminal
     result = subprocess.run([*command, "--help"], cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
     if result.returncode != 0:
@@ -142,7 +155,9 @@ def problems(found: list[tuple[str, str, str]], flags: dict[str, set[str] | str 
         if flags[program] is None:  # a bash script: its file exists, its arguments are its own
             continue
         own, _, other = f" {rest} ".partition(" -- ")
-        checks = [(program, own), ("ebeac-train", other)]  # after a lone --: flags for ebeac-train
+        checks = [(program, own)]
+        if "time_to_success" in program:  # its flags after a lone -- go to ebeac-train
+            checks.append(("ebeac-train", other))
         for prog, part in checks:
             for flag in _FLAG.findall(part):
                 if flag not in flags[prog]:
@@ -179,6 +194,11 @@ def test_the_reader_finds_the_commands_and_catches_bad_ones(commands):
         "README.md line 2: `ebeac-train --no-such-flag 1  --seed 2`: --no-such-flag is not in `ebeac-train --help`",
         "README.md line 5: `ebeac-sweep sweeps/x.yaml --no-sweep-flag`: --no-sweep-flag is not in `ebeac-sweep --help`",
     ]
+    module, function = _entry_point("ebeac-train").split(":")  # the fallback where no console script is beside Python
+    code = f"import sys; from {module} import {function}; sys.exit({function}())"
+    via = subprocess.run([sys.executable, "-c", code, "--help"], cwd=ROOT, capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "COLUMNS": "200"})  # fmt: skip
+    assert via.returncode == 0 and option_flags(via.stdout) | {"--help"} == flags["ebeac-train"]
     prose = "usage: x [-h] [--seed SEED]\n\noptions:\n  -h, --help   show this\n  --seed SEED  see also --precision\n"
     assert option_flags(prose) == {"--help", "--seed"}
     gone = readme_commands("`python benchmarks/no_such_benchmark.py`, `python -m no_such.module`, `bash no.sh -x`.")

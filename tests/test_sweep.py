@@ -203,13 +203,15 @@ def test_a_failed_trial_with_a_checkpoint_goes_on_from_it_exactly(tmp_path, monk
     assert record["status"] == "failed" and "the worker died" in record["error"]
     assert sweep_grid.trial_status(tmp_path / "broken") == "failed" and calls == [100, 200]
     monkeypatch.setattr(Trainer, "_evaluate", evaluate)
-    resumed, resume = [], Trainer.resume.__func__
+    from ebeac.run import resume as resume_module
 
-    def counting_resume(cls, *args, **kwargs):
+    resumed, resume_config = [], resume_module.resume_config
+
+    def counting_resume_config(*args, **kwargs):
         resumed.append(args)
-        return resume(cls, *args, **kwargs)
+        return resume_config(*args, **kwargs)
 
-    monkeypatch.setattr(Trainer, "resume", classmethod(counting_resume))
+    monkeypatch.setattr(resume_module, "resume_config", counting_resume_config)
     assert sweep.run_trial(config("broken"), 1)["status"] == "finished"
     assert len(resumed) == 1  # went on from the checkpoint at 100 steps
     assert rows("broken") == rows("whole") and len(rows("whole")) == 3
@@ -248,7 +250,7 @@ def test_a_checkpoint_of_other_settings_whose_config_json_is_lost_fails_its_tria
     record = sweep.run_trial(config(4), 1)
     assert record["status"] == "failed" and "checkpoint was run with other settings" in record["error"]
     assert "seed=3 (sweep: 4)" in record["error"] and "\n" not in record["error"]
-    assert state.read_bytes() == before
+    assert state.read_bytes() == before and not (tmp_path / "trial" / "config.json").exists()  # nothing written
     assert sweep.run_trial(config(3), 1)["status"] == "finished"
     with open(tmp_path / "trial" / "metrics.csv") as f:
         assert [int(r["env_steps"]) for r in csv.DictReader(f)] == [100, 200, 300]

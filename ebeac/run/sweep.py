@@ -6,9 +6,10 @@ inside a Ray task (``num_cpus = cpus_per_trial``). A local Ray instance is start
 sees, and the package installed on every node).
 
 Resume: a finished trial has ``trial.json`` with ``"status": "finished"`` and is skipped when the same sweep runs
-again; an unfinished trial with a checkpoint resumes from it (``Trainer.resume``, exact on CPU), one without a
-checkpoint starts again. A trial whose worker or node dies is rerun by Ray (:data:`TRIAL_MAX_RETRIES`), on any node
-with a free CPU, the same way: from its last checkpoint. A trial that fails is recorded (``"status": "failed"`` and
+again; an unfinished trial with a checkpoint resumes from it (exact on CPU; if its settings are not the sweep's,
+the trial fails instead, before anything is built or written but its ``trial.json``), one without a checkpoint
+starts again. A trial whose worker or node dies is rerun by Ray (:data:`TRIAL_MAX_RETRIES`), on any node with a free
+CPU, the same way: from its last checkpoint. A trial that fails is recorded (``"status": "failed"`` and
 the error) and reported; the others go on, and the next run of the sweep retries it, from its last checkpoint if it
 has one (a readable one; else from the start: a trial whose checkpoint is corrupt is moved to
 ``<sweep_dir>/.discarded/`` first, never deleted). An existing trial must have the grid's configuration: rerunning a
@@ -56,6 +57,7 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
     import torch
 
     from ebeac.interrupt import Interrupted, StopRequest
+    from ebeac.run.resume import resume_config
     from ebeac.run.rundir import RunDirInUse, RunDirLock
     from ebeac.run.trainer import Trainer
 
@@ -76,15 +78,13 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
                 # (OSError, MemoryError) propagates: the trial fails, its checkpoint is kept.
                 overrides = {k: config_dict[k] for k in ("total_steps", "device", "tensorboard")}
                 try:
-                    trainer = Trainer.resume(run_dir, overrides={**overrides, "progress": False}, lock=lock)
+                    config, state = resume_config(run_dir, {**overrides, "progress": False})
+                    # its settings come from config.json or, that lost, the checkpoint's copy: if they are not the
+                    # sweep's, the trial fails here (ValueError), before anything is built or written
+                    same_settings(run_dir.name, config, config_dict)
+                    trainer = Trainer(config, lock=lock, checkpoint=state)
                 except CheckpointError as exc:
                     log.warning("trial %s: cannot resume (%s); starting it again", run_dir.name, exc)
-                if trainer is not None:  # its settings came from config.json or, that lost, the checkpoint's copy
-                    try:
-                        same_settings(run_dir.name, trainer.config, config_dict)
-                    except ValueError:  # the trial fails; its files and checkpoint stay as they are
-                        trainer.close()
-                        raise
             if trainer is None:
                 if any(p.name not in (".lock", STATUS_FILE) for p in run_dir.iterdir()):
                     _discard(run_dir)  # no usable checkpoint: start it again (the old files are kept aside)

@@ -20,14 +20,15 @@ def chromium() -> str | None:
     return None
 
 
-def screenshot(html: Path, out: Path, budget_ms: int = 8000, timeout_s: float = 90.0) -> Path:
+def screenshot(html: Path, out: Path, budget_ms: int = 8000, timeout_s: float = 60.0, tries: int = 2) -> Path:
     """Screenshot ``html`` (800x600) into ``out``; without chromium the calling test is skipped with a one-line
     reason saying how to install it (failed instead when ``EBEAC_REQUIRE_BROWSER=1``).
 
     Every host name resolves to "not found" at once (``--host-resolver-rules``): Chromium's virtual time
     stands still while a fetch is pending, so one hanging DNS lookup (a CDN link inside a page) would
-    otherwise stall the screenshot forever. The browser runs in its own process group, killed whole on
-    time-out, and the calling test is then skipped (the reason names the page).
+    otherwise stall the screenshot forever. The browser runs in its own process group, killed whole after
+    ``timeout_s``, and started again with a fresh profile, up to ``tries`` times; if every try hangs, the calling
+    test is skipped (the reason names the page).
     """
     exe = chromium()
     if exe is None:
@@ -37,6 +38,25 @@ def screenshot(html: Path, out: Path, budget_ms: int = 8000, timeout_s: float = 
         if os.environ.get(REQUIRE_BROWSER_ENV, "") not in ("", "0"):
             pytest.fail(f"{message} ({REQUIRE_BROWSER_ENV} is set: the browser checks are required)")
         pytest.skip(message)
+    for attempt in range(tries):
+        returncode = _run_chromium(exe, html, out, budget_ms, timeout_s, out.parent / f"chromium-profile-{attempt}")
+        if returncode is not None:
+            break
+    else:
+        # A hung headless browser is an environment failure, not a wrong page: one hang in about ten fresh-clone
+        # runs here, on the first page a run loads (never reproduced by hand), so a second try with a fresh profile
+        # nearly always renders. Skip with the reason rather than fail the suite; a page that renders wrong still
+        # fails the pixel checks.
+        import pytest
+
+        pytest.skip(f"headless chromium hung {tries} times for {timeout_s:.0f} s on {html.name}; see {out.parent}")
+    if not out.exists():
+        raise RuntimeError(f"chromium wrote no screenshot (exit {returncode}); see {out.parent / 'chromium.log'}")
+    return out
+
+
+def _run_chromium(exe: str, html: Path, out: Path, budget_ms: int, timeout_s: float, profile: Path) -> int | None:
+    """One headless screenshot: chromium's exit status, or None if it hung for ``timeout_s`` (then killed)."""
     cmd = [
         exe,
         "--headless",
@@ -50,32 +70,23 @@ def screenshot(html: Path, out: Path, budget_ms: int = 8000, timeout_s: float = 
         "--disable-sync",
         "--disable-dev-shm-usage",
         "--host-resolver-rules=MAP * ~NOTFOUND",
-        f"--user-data-dir={out.parent / 'chromium-profile'}",
+        f"--user-data-dir={profile}",
         "--window-size=800,600",
         f"--virtual-time-budget={budget_ms}",
         f"--timeout={int(timeout_s * 1000 / 2)}",
         f"--screenshot={out}",
         html.resolve().as_uri(),
     ]
-    log = open(out.parent / "chromium.log", "wb")
-    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True)
-    try:
-        proc.wait(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
-        # A hung headless browser is an environment failure, not a wrong page: it happened in about one of ten
-        # fresh-clone runs here (never reproduced by hand). Skip with the reason rather than fail the suite; a page
-        # that renders wrong still fails the pixel checks.
-        import pytest
-
-        pytest.skip(f"headless chromium hung for {timeout_s:.0f} s on {html.name} (killed); see {out.parent}")
-    finally:
-        log.close()
+    with open(out.parent / "chromium.log", "ab") as log:
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True)
         try:
-            os.killpg(proc.pid, signal.SIGKILL)  # leftover helper processes
-        except ProcessLookupError:
-            pass
-    if not out.exists():
-        raise RuntimeError(f"chromium wrote no screenshot (exit {proc.returncode}); see {out.parent / 'chromium.log'}")
-    return out
+            return proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+            return None
+        finally:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)  # leftover helper processes
+            except ProcessLookupError:
+                pass

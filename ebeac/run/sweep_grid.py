@@ -116,17 +116,24 @@ _MAY_DIFFER = ("run_dir", "progress", "device", "tensorboard", "total_steps")
 """Config keys a trial's ``config.json`` may differ in from the grid (``total_steps`` only upwards)."""
 
 
+def _differences(recorded: TrainConfig, grid_cfg: TrainConfig) -> list:
+    """Where a trial's recorded settings differ from the grid's, outside :data:`_MAY_DIFFER`."""
+    return config_differences(recorded.to_dict(), grid_cfg.to_dict(), _MAY_DIFFER)
+
+
+def _refuse(diffs: list, what: str, remedy: str) -> None:
+    """``ValueError`` ``"{what} with other settings: ...; {remedy}"`` if there are ``diffs``."""
+    if diffs:
+        raise ValueError(f"{what} with other settings: {describe_differences(diffs, 'sweep')}; {remedy}")
+
+
 def same_settings(name: str, resumed: TrainConfig, grid_config: dict[str, Any]) -> None:
     """``ValueError`` if trial ``name``, resumed from its checkpoint, would go on with other settings than the
     grid's. :func:`check_existing` compares the trial's ``config.json`` before the sweep starts; this is the worker's
     check, for a ``config.json`` that was lost or unreadable (the resume then takes the checkpoint's copy of the
     settings). The trial fails and its checkpoint is kept."""
-    diffs = config_differences(resumed.to_dict(), TrainConfig.from_dict(grid_config).to_dict(), _MAY_DIFFER)
-    if diffs:
-        raise ValueError(
-            f"trial {name}'s checkpoint was run with other settings: {describe_differences(diffs, 'sweep')}; give "
-            f"the trial's settings or another --sweep-dir"
-        )
+    diffs = _differences(resumed, TrainConfig.from_dict(grid_config))
+    _refuse(diffs, f"trial {name}'s checkpoint was run", "give the trial's settings or another --sweep-dir")
 
 
 def check_existing(name: str, cfg: TrainConfig) -> str:
@@ -135,14 +142,10 @@ def check_existing(name: str, cfg: TrainConfig) -> str:
     path = Path(cfg.run_dir) / "config.json"
     try:
         old = TrainConfig.from_dict(json.loads(path.read_text()))
-        diffs = config_differences(old.to_dict(), cfg.to_dict(), _MAY_DIFFER)
+        diffs = _differences(old, cfg)
     except (OSError, ValueError, TypeError):
         return "none"  # no usable config.json: the trial starts again or resumes from its checkpoint's copy
-    if diffs:
-        raise ValueError(
-            f"trial {name} was run with other settings: {describe_differences(diffs, 'sweep')}; give the trial's "
-            f"settings or another --sweep-dir"
-        )
+    _refuse(diffs, f"trial {name} was run", "give the trial's settings or another --sweep-dir")
     done, before, asked = progress(Path(cfg.run_dir)), old.total_steps, cfg.total_steps
     if asked < before and (trial_status(Path(cfg.run_dir)) == "finished" or done > asked):
         raise ValueError(
@@ -163,14 +166,10 @@ def committed_finished(name: str, cfg: TrainConfig, folder: str | Path | None) -
         return False
     try:
         old = TrainConfig.from_dict(json.loads((saved / "config.json").read_text()))
-        diffs = config_differences(old.to_dict(), cfg.to_dict(), _MAY_DIFFER)
+        diffs = _differences(old, cfg)
     except (OSError, ValueError, TypeError) as exc:
         raise ValueError(f"committed trial {saved}: unreadable config.json ({exc}); restore it from git") from None
-    if diffs:
-        raise ValueError(
-            f"committed trial {saved} was run with other settings: {describe_differences(diffs, 'sweep')}; give the "
-            f"trial's settings, or another committed folder"
-        )
+    _refuse(diffs, f"committed trial {saved} was run", "give the trial's settings, or another committed folder")
     if old.total_steps > cfg.total_steps:
         raise ValueError(
             f"committed trial {saved} has total_steps={old.total_steps}, the sweep asks {cfg.total_steps}; "

@@ -1,23 +1,34 @@
 #!/usr/bin/env bash
 # Issue 20's rule for a core that frees before a session ends (docs/plans/v1-main.md, addendum 2026-12-21 22:06;
-# docs/plans/v1-diayn.md, addenda 2026-12-21): start the next unfinished part-1 trial (v1-main.yaml seed-major, SAC
-# before EBE-AC(0.1) within a seed, then v1-main-crossq.yaml's CrossQ seeds; addendum 2026-12-21 17:12) if it can
-# finish by END, else part 2's next unfinished trial (seed-major, DIAYN before EBE-AC(0.2)+DIAYN). A trial that is
-# finished (here in runs/, or committed) or running is skipped; the next one that cannot finish sends the core to
-# part 2, never to a later part-1 trial.
+# docs/plans/v1-diayn.md, addenda 2026-12-21; docs/plans/v1-reuse.md, addendum 2026-12-24): start the next unfinished
+# part-1 trial (v1-main.yaml seed-major, SAC before EBE-AC(0.1) within a seed, then v1-main-crossq.yaml's CrossQ
+# seeds; addendum 2026-12-21 17:12) if it can finish by END, else part 2's next unfinished trial (seed-major, DIAYN
+# before EBE-AC(0.2)+DIAYN), else, when part 2 has none left, part 3's next unfinished trial if it can finish by END
+# (v1-reuse-pickandplace.yaml seed-major, SAC before EBE-AC(0.1); then v1-reuse-offcentre.yaml seed-major, SAC,
+# EBE-AC(0.1) with the default set, then with com). A trial that is finished (here in runs/, or committed) or running
+# is skipped; the next part-1 (or part-3) trial that cannot finish ends that part's turn, never skipping to a later
+# trial of it.
 #   bash sweeps/v1_next.sh END          # END: the session's end, HH:MM (UTC, today) or seconds since the epoch
 #   bash sweeps/v1_next.sh --core TRIAL_DIR END   # wait until TRIAL_DIR has finished, then give its core one trial
 #                                       # after another by the rule, until 5 minutes before END
 # V1_DRY_RUN=1 prints the command instead of running it (and why, on stderr); else why goes to logs/chain.log.
 # Minutes a trial needs, one core at nice 19 on the AMD EPYC: measured with nothing heavy beside it SAC 63-70 and
 # EBE-AC(0.1) 92-108 (RESULTS.md, "Compute so far (v1)"), so 75 and 110 with a margin; CrossQ is not measured on v1
-# (a guess between the two: 110). V1_SAC_MIN, V1_EBEAC_MIN and V1_CROSSQ_MIN override them.
+# (a guess between the two: 110). V1_SAC_MIN, V1_EBEAC_MIN and V1_CROSSQ_MIN override them. Part 3 from its
+# learnability runs (RESULTS.md, the same section: Pick-and-Place-v4 at 300k about 75 and 100, OffCentreLift at 200k
+# about 65 and 90) with a margin: V1_PP_SAC_MIN 85, V1_PP_EBEAC_MIN 115, V1_OC_SAC_MIN 75, V1_OC_EBEAC_MIN 100 (both
+# of its EBE-AC arms).
 set -uo pipefail
 self=$(realpath "$0")
 cd "$(dirname "$self")/.."
 SAC_MIN=${V1_SAC_MIN:-75}
 EBEAC_MIN=${V1_EBEAC_MIN:-110}
 CROSSQ_MIN=${V1_CROSSQ_MIN:-110}
+PP_SAC_MIN=${V1_PP_SAC_MIN:-85}
+PP_EBEAC_MIN=${V1_PP_EBEAC_MIN:-115}
+OC_SAC_MIN=${V1_OC_SAC_MIN:-75}
+OC_EBEAC_MIN=${V1_OC_EBEAC_MIN:-100}
+DEFAULT_SET=distance,alignment,grasp
 command -v python3 > /dev/null || { echo "v1_next.sh: needs python3 on PATH" >&2; exit 2; }
 mkdir -p logs
 
@@ -56,19 +67,21 @@ sys.exit(1)
 PY
 }
 
-done_or_running() {  # SWEEP NAME ALGO SEED COMMITTED_DIR
-    local sweep=$1 name=$2 algo=$3 seed=$4 committed=$5 here
+done_or_running() {  # SWEEP NAME ALGO SEED COMMITTED_DIR [HEURISTIC_SET]
+    local sweep=$1 name=$2 algo=$3 seed=$4 committed=$5 hset=${6:-} here
     here=$(status "runs/sweeps/$sweep/$name/trial.json")
     [ "$here" = finished ] && return 0
     [ "$(status "$committed/$name/trial.json")" = finished ] && return 0
-    running "bin/ebeac-sweep sweeps/$sweep\.yaml --algos $algo --seeds $seed " && return 0
+    running "bin/ebeac-sweep sweeps/$sweep\.yaml --algos $algo ${hset:+--heuristics $hset }--seeds $seed " && return 0
     # a trial of a sweep started without --algos (the session's `bash sweeps/v1.sh run 2`)
     [ "$here" = running ] && running "bin/ebeac-sweep sweeps/$sweep\.yaml --max-trials" && return 0
     return 1
 }
 
-start() {  # SWEEP ALGO SEED
-    local cmd=(nice -n 19 ebeac-sweep "sweeps/$1.yaml" --algos "$2" --seeds "$3" --max-trials 1)
+start() {  # SWEEP ALGO SEED [HEURISTIC_SET]
+    local cmd=(nice -n 19 ebeac-sweep "sweeps/$1.yaml" --algos "$2")
+    [ -n "${4:-}" ] && cmd+=(--heuristics "$4")
+    cmd+=(--seeds "$3" --max-trials 1)
     if [ -n "${V1_DRY_RUN:-}" ]; then
         echo "${cmd[*]}"
         exit 0
@@ -99,7 +112,26 @@ next() {  # END_EPOCH
             start v1-diayn "$algo" "$s"
         done
     done
-    say "no part-1 trial can finish and no part-2 trial is left"
+    # part 3: the plan's order; "-" is no heuristic set (SAC)
+    for entry in $(for s in 0 1 2 3 4; do
+                       echo "v1-reuse-pickandplace|sac|-|$PP_SAC_MIN|sac-s$s|$s"
+                       echo "v1-reuse-pickandplace|ebeac:0.1|$DEFAULT_SET|$PP_EBEAC_MIN|ebeac-eps0.1-distance+alignment+grasp-s$s|$s"
+                   done; for s in 0 1 2 3 4; do
+                       echo "v1-reuse-offcentre|sac|-|$OC_SAC_MIN|sac-s$s|$s"
+                       echo "v1-reuse-offcentre|ebeac:0.1|$DEFAULT_SET|$OC_EBEAC_MIN|ebeac-eps0.1-distance+alignment+grasp-s$s|$s"
+                       echo "v1-reuse-offcentre|ebeac:0.1|$DEFAULT_SET,com|$OC_EBEAC_MIN|ebeac-eps0.1-distance+alignment+grasp+com-s$s|$s"
+                   done); do
+        IFS='|' read -r sweep algo hset need name s <<< "$entry"
+        [ "$hset" = - ] && hset=
+        done_or_running "$sweep" "$name" "$algo" "$s" "results/v1-reuse/${sweep#v1-reuse-}/trials" "$hset" && continue
+        if [ $(($(date +%s) + need * 60)) -le "$end" ]; then
+            say "part 3: $sweep $name can finish by $(date -u -d "@$end" +%H:%M) ($need min); starting it"
+            start "$sweep" "$algo" "$s" "$hset"
+        fi
+        say "part 3: $sweep $name cannot finish by $(date -u -d "@$end" +%H:%M) ($need min)"
+        break
+    done
+    say "no part-1 trial can finish, no part-2 trial is left, and no part-3 trial can finish"
     [ -n "${V1_DRY_RUN:-}" ] && echo "nothing"
     exit 3
 }

@@ -25,7 +25,7 @@ def tree(tmp_path) -> Path:
 
 def _trial(tree: Path, folder: str, name: str, status: str) -> None:
     d = tree / folder / name
-    d.mkdir(parents=True)
+    d.mkdir(parents=True, exist_ok=True)
     (d / "trial.json").write_text(json.dumps({"status": status}))
 
 
@@ -36,9 +36,21 @@ def _next(tree: Path, minutes_left: float, *args: str) -> subprocess.CompletedPr
                           timeout=60)  # fmt: skip
 
 
-def _cmd(algo_seed: str, sweep: str = "v1-main") -> str:
+def _cmd(algo_seed: str, sweep: str = "v1-main", hset: str = "") -> str:
     algo, seed = algo_seed.split()
-    return f"nice -n 19 ebeac-sweep sweeps/{sweep}.yaml --algos {algo} --seeds {seed} --max-trials 1\n"
+    heuristics = f" --heuristics {hset}" if hset else ""
+    return f"nice -n 19 ebeac-sweep sweeps/{sweep}.yaml --algos {algo}{heuristics} --seeds {seed} --max-trials 1\n"
+
+
+def _finish(tree: Path, part1: bool = True, part2: bool = True) -> None:
+    """Mark parts 1 (SAC and EBE-AC(0.1) seeds 0-9, CrossQ 0-4) and 2 (seeds 0-4) committed finished."""
+    for s in range(10):
+        for name in (f"sac-s{s}", f"{E}-s{s}") + ((f"crossq-s{s}",) if s < 5 else ()):
+            if part1:
+                _trial(tree, "results/v1-main/trials", name, "finished")
+        for name in (f"diayn-s{s}", f"{C}-s{s}"):
+            if part2 and s < 5:
+                _trial(tree, "results/v1-diayn/trials", name, "finished")
 
 
 def test_part_one_seed_major_when_it_can_finish(tree):
@@ -87,13 +99,53 @@ def test_part_two_when_part_one_cannot_finish(tree):
     assert not (tree / "logs" / "chain.log").exists() or not (tree / "logs" / "chain.log").read_text()  # dry run
 
 
-def test_nothing_left_and_bad_end(tree):
-    for s in range(10):
-        for name in (f"sac-s{s}", f"{E}-s{s}") + ((f"crossq-s{s}",) if s < 5 else ()):
+def test_part_three_in_the_plans_order_once_part_two_is_done(tree):
+    pp, oc, d = "v1-reuse-pickandplace", "v1-reuse-offcentre", "distance,alignment,grasp"
+    _finish(tree, part1=False)
+    for s in range(10):  # part 1 has one trial left, EBE-AC(0.1) s9 (110 minutes)
+        for name in (f"sac-s{s}", f"{E}-s{s}")[: 1 if s == 9 else 2]:
             _trial(tree, "results/v1-main/trials", name, "finished")
+    assert _next(tree, 111).stdout == _cmd("ebeac:0.1 9")
+    # it cannot finish and part 2 is done: part 3's first trial, PickAndPlace SAC s0 (85 minutes), if it can finish
+    done = _next(tree, 90)
+    assert done.stdout == _cmd("sac 0", pp) and "part 1: ebeac-eps0.1-distance+alignment+grasp-s9 cannot" in done.stderr
+    done = _next(tree, 80)
+    assert done.returncode == 3 and done.stdout == "nothing\n"
+    assert f"part 3: {pp} sac-s0 cannot finish by" in done.stderr and "(85 min)" in done.stderr
+    _finish(tree, part2=False)  # now all of part 1 as well
+    _trial(tree, "results/v1-reuse/pickandplace/trials", "sac-s0", "finished")
+    assert _next(tree, 116).stdout == _cmd("ebeac:0.1 0", pp, d)  # SAC before EBE-AC(0.1), 115 minutes
+    # the next part-3 trial cannot finish: nothing, not a later (shorter) one such as PickAndPlace SAC s1
+    assert _next(tree, 110).stdout == "nothing\n"
     for s in range(5):
-        for name in (f"diayn-s{s}", f"{C}-s{s}"):
-            _trial(tree, "results/v1-diayn/trials", name, "finished")
+        for name in (f"sac-s{s}", f"{E}-s{s}"):
+            _trial(tree, "results/v1-reuse/pickandplace/trials", name, "finished")
+    assert _next(tree, 76).stdout == _cmd("sac 0", oc)  # then OffCentreLift, 75 minutes
+    _trial(tree, "runs/sweeps/v1-reuse-offcentre", "sac-s0", "finished")  # finished here, not yet saved
+    assert _next(tree, 101).stdout == _cmd("ebeac:0.1 0", oc, d)  # the default set, then with com
+    fake = tree / "bin" / "ebeac-sweep"  # a process of this checkout runs the default set's s0
+    fake.parent.mkdir()
+    fake.write_text("#!/bin/bash\nsleep 60\n")
+    fake.chmod(0o755)
+    args = [f"sweeps/{oc}.yaml", "--algos", "ebeac:0.1", "--heuristics", d, "--seeds", "0", "--max-trials", "1"]
+    proc = subprocess.Popen([str(fake), *args], cwd=tree)
+    try:
+        time.sleep(0.3)
+        assert _next(tree, 101).stdout == _cmd("ebeac:0.1 0", oc, d + ",com")
+    finally:
+        proc.kill()
+        proc.wait()
+    _trial(tree, "results/v1-reuse/offcentre/trials", f"{E}-s0", "finished")
+    _trial(tree, "results/v1-reuse/offcentre/trials", f"{E}+com-s0", "finished")
+    assert _next(tree, 101).stdout == _cmd("sac 1", oc)
+
+
+def test_nothing_left_and_bad_end(tree):
+    _finish(tree)
+    for task, names in (("pickandplace", ("sac", E)), ("offcentre", ("sac", E, f"{E}+com"))):
+        for s in range(5):
+            for name in names:
+                _trial(tree, f"results/v1-reuse/{task}/trials", f"{name}-s{s}", "finished")
     done = _next(tree, 500)
     assert done.returncode == 3 and done.stdout == "nothing\n"
     for bad in ("abc", "25:00", "", "9:30pm"):

@@ -20,7 +20,7 @@ def chromium() -> str | None:
     return None
 
 
-def screenshot(html: Path, out: Path, budget_ms: int = 8000, timeout_s: float = 60.0, tries: int = 2) -> Path:
+def screenshot(html: Path, out: Path, budget_ms: int = 8000, timeout_s: float = 30.0, tries: int = 3) -> Path:
     """Screenshot ``html`` (800x600) into ``out``; without chromium the calling test is skipped with a one-line
     reason saying how to install it (failed instead when ``EBEAC_REQUIRE_BROWSER=1``).
 
@@ -43,10 +43,11 @@ def screenshot(html: Path, out: Path, budget_ms: int = 8000, timeout_s: float = 
         if returncode is not None:
             break
     else:
-        # A hung headless browser is an environment failure, not a wrong page: one hang in about ten fresh-clone
-        # runs here, on the first page a run loads (never reproduced by hand), so a second try with a fresh profile
-        # nearly always renders. Skip with the reason rather than fail the suite; a page that renders wrong still
-        # fails the pixel checks.
+        # A hung headless browser is an environment failure, not a wrong page. Here (Chromium 156, Debian 12, AMD
+        # EPYC, two training runs beside it) 3 of 16 launches on the same 5.9 MB replay hung after drawing the page,
+        # before writing the screenshot; the other 13 wrote it in 3-17 s. A fresh-clone suite saw it hang on both
+        # of two 60 s tries. If tries are independent, three of 30 s all hang in about one run in 150. Skip with the
+        # reason rather than fail the suite; a page that renders wrong still fails the pixel checks.
         import pytest
 
         pytest.skip(f"headless chromium hung {tries} times for {timeout_s:.0f} s on {html.name}; see {out.parent}")

@@ -24,7 +24,9 @@ from ebeac.run.trainer import Trainer
 
 CASES = [("sac", 0), ("ebeac", 0), ("ebeac", 2)]
 TEST_WIDTH = {"sac": 256, "ebeac": 128}
-"""The test's hidden width and batch size per algorithm (``--hidden``/``--batch-size`` override them)."""
+"""The test's hidden width and batch size per algorithm (``--hidden``/``--batch-size`` override them; another
+algorithm gets the defaults, 256). ``results/amd/reach_margin.txt`` was measured with 256 for every case: remake it
+with ``--hidden 256 --batch-size 256``."""
 
 
 def main() -> None:
@@ -47,8 +49,8 @@ def main() -> None:
                     algo=algo, env_id="drake_env/Reach-v0", seed=seed, total_steps=args.total_steps,
                     learning_starts=500, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                     init_temperature=0.1, collectors=collectors, replays=False, tensorboard=False, progress=False,
-                    run_dir=str(run_dir), hidden=args.hidden or TEST_WIDTH[algo],
-                    batch_size=args.batch_size or TEST_WIDTH[algo],
+                    run_dir=str(run_dir), hidden=args.hidden or TEST_WIDTH.get(algo, 256),
+                    batch_size=args.batch_size or TEST_WIDTH.get(algo, 256),
                 )  # fmt: skip
                 t0 = time.perf_counter()
                 Trainer(cfg).train()

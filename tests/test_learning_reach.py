@@ -3,7 +3,8 @@ steps, and so does EBE-AC collecting with two collector processes (``--collector
 
 Margin, AMD EPYC (each line's command; the files list every run's success at every 1,000 steps):
 - SAC, 256-wide layers and batch 256 (the defaults): ``python benchmarks/reach_margin.py --seeds 0,1,2 --total-steps
-  6000``, ``results/amd/reach_margin.txt``. All 3 seeds are at 0.9 or more by 5,000 steps and at 1.0 at 6,000.
+  6000 --hidden 256 --batch-size 256`` (every case at the defaults), ``results/amd/reach_margin.txt``. All 3 seeds
+  are at 0.9 or more by 5,000 steps and at 1.0 at 6,000.
 - EBE-AC, both cases, 128-wide layers and batch 128 (an eighth of the hidden layers' arithmetic per update):
   ``python benchmarks/reach_margin.py --seeds 0,1,2,3,4 --total-steps 6000 --hidden 128 --batch-size 128``,
   ``results/amd/reach_margin_hidden128.txt``. All 10 runs are at 0.9 or more at 5,000 steps and at 6,000; the

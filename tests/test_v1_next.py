@@ -102,13 +102,28 @@ def test_part_two_when_part_one_cannot_finish(tree):
 def test_part_three_in_the_plans_order_once_part_two_is_done(tree):
     pp, oc, d = "v1-reuse-pickandplace", "v1-reuse-offcentre", "distance,alignment,grasp"
     _finish(tree, part1=False)
-    for s in range(10):  # part 1 has one trial left, EBE-AC(0.1) s9 (110 minutes)
+    for s in range(10):  # part 1's next trial is EBE-AC(0.1) s9 (110 minutes; CrossQ s0-s4 come after it)
         for name in (f"sac-s{s}", f"{E}-s{s}")[: 1 if s == 9 else 2]:
             _trial(tree, "results/v1-main/trials", name, "finished")
     assert _next(tree, 111).stdout == _cmd("ebeac:0.1 9")
     # it cannot finish and part 2 is done: part 3's first trial, PickAndPlace SAC s0 (85 minutes), if it can finish
     done = _next(tree, 90)
     assert done.stdout == _cmd("sac 0", pp) and "part 1: ebeac-eps0.1-distance+alignment+grasp-s9 cannot" in done.stderr
+    # part 2's last trial still running (a process of this checkout) leaves none to start: part 3 all the same
+    shutil.rmtree(tree / "results" / "v1-diayn" / "trials" / f"{C}-s4")
+    assert _next(tree, 90).stdout == _cmd("ebeac-diayn:0.2 4", "v1-diayn")
+    fake = tree / "bin" / "ebeac-sweep"
+    fake.parent.mkdir()
+    fake.write_text("#!/bin/bash\nsleep 60\n")
+    fake.chmod(0o755)
+    proc = subprocess.Popen([str(fake), "sweeps/v1-diayn.yaml", "--algos", "ebeac-diayn:0.2", "--seeds", "4"], cwd=tree)
+    try:
+        time.sleep(0.3)
+        assert _next(tree, 90).stdout == _cmd("sac 0", pp)
+    finally:
+        proc.kill()
+        proc.wait()
+    _trial(tree, "results/v1-diayn/trials", f"{C}-s4", "finished")
     done = _next(tree, 80)
     assert done.returncode == 3 and done.stdout == "nothing\n"
     assert f"part 3: {pp} sac-s0 cannot finish by" in done.stderr and "(85 min)" in done.stderr
@@ -123,10 +138,7 @@ def test_part_three_in_the_plans_order_once_part_two_is_done(tree):
     assert _next(tree, 76).stdout == _cmd("sac 0", oc)  # then OffCentreLift, 75 minutes
     _trial(tree, "runs/sweeps/v1-reuse-offcentre", "sac-s0", "finished")  # finished here, not yet saved
     assert _next(tree, 101).stdout == _cmd("ebeac:0.1 0", oc, d)  # the default set, then with com
-    fake = tree / "bin" / "ebeac-sweep"  # a process of this checkout runs the default set's s0
-    fake.parent.mkdir()
-    fake.write_text("#!/bin/bash\nsleep 60\n")
-    fake.chmod(0o755)
+    # a process of this checkout runs the default set's s0
     args = [f"sweeps/{oc}.yaml", "--algos", "ebeac:0.1", "--heuristics", d, "--seeds", "0", "--max-trials", "1"]
     proc = subprocess.Popen([str(fake), *args], cwd=tree)
     try:

@@ -10,13 +10,22 @@ lines are what it accepts; a flag a file gives that is not among them (a renamed
 file and line. ``time_to_success.py``'s flags after a lone ``--`` are ``ebeac-train``'s (``-- EXTRA ebeac-train
 FLAGS``); other programs' flags after one are not checked. A bash script's file must exist; its arguments are its
 own and are not checked.
+
+The ``ebeac-train`` and ``ebeac-sweep`` commands are also checked for their values: each is parsed by its program's
+own parser and validated as the program validates it before training (its preset, config, sweep file and grid, env
+id and heuristic set), so a renamed algo, preset, env or heuristic, a sweep file gone, or a value of the wrong type
+fails too. Commands with a placeholder (``{a,b}``, ``<file>``, ``RUN_DIR``, ``$X``), ``--resume`` (its run is not
+in a clone) or ``--help`` are not run as shown and are left out of this check.
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
+import io
 import os
 import re
+import shlex
 import subprocess
 import sys
 import tomllib
@@ -207,3 +216,112 @@ def test_the_reader_finds_the_commands_and_catches_bad_ones(commands):
         "README.md line 1: `python -m no_such.module` does not exist",
         "README.md line 1: `bash no.sh` does not exist",
     ]
+
+
+_PLACEHOLDER = re.compile(r"[{}<>$]|\b[A-Z][A-Z_]{2,}\b")
+"""A command that shows a choice (``{sac,ebeac}``), a slot (``<spec.yaml>``, ``RUN_DIR``, ``PORT``) or a variable."""
+
+
+def _parse(parser, words: list[str]):
+    """``parser.parse_args(words)``, or ``ValueError`` with argparse's own one-line error."""
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err):
+            return parser.parse_args(words)
+    except SystemExit:
+        raise ValueError(err.getvalue().strip().splitlines()[-1]) from None
+
+
+def _train_pairs(rest: str) -> set[tuple[str, str, str]]:
+    """What ``ebeac-train`` checks before it builds anything, for the command ``ebeac-train REST``: its flags'
+    values (argparse), the preset and the whole config (``TrainConfig.validate``). Returns the ``(env, heuristic
+    set, algo)`` it would train; ``ValueError`` for a bad value."""
+    from ebeac.config import PRESETS, TrainConfig
+    from ebeac.run.cli import build_parser
+
+    args = vars(_parse(build_parser(), shlex.split(rest)))
+    if "resume" in args:  # the run's own config.json, not in a fresh clone
+        return set()
+    values = dict(PRESETS[args.pop("preset")]) if "preset" in args else {}
+    config = TrainConfig(**(values | args))
+    config.validate()
+    return {(config.env_id, config.effective_heuristics, config.algo)}
+
+
+def _sweep_pairs(rest: str) -> set[tuple[str, str, str]]:
+    """The same for ``ebeac-sweep REST``: its flags, its sweep file and every trial of its grid, validated as
+    ``ebeac-sweep`` does before Ray starts (not the run folders already there, which a fresh clone lacks)."""
+    from ebeac.run.sweep_cli import build_parser, build_spec
+    from ebeac.run.sweep_grid import grid
+
+    trials = grid(build_spec(_parse(build_parser(), shlex.split(rest))))
+    return {(c.env_id, c.effective_heuristics, c.algo) for _, c in trials}
+
+
+def value_problems(found: list[tuple[str, str, str]]) -> tuple[list[str], int]:
+    """One line per ``ebeac-train``/``ebeac-sweep`` command whose values its program would refuse (a flag's type
+    or choice, a preset, a sweep file, a config field, an env id, a heuristic set, an env with no layout for it),
+    and how many commands were checked. Commands with a placeholder, ``--help``, or a program's output line
+    (``ebeac-train: ...``) are not commands to run as shown, and are left out."""
+    from ebeac.algos import registry
+    from ebeac.rollout.envs import EnvSpecError, check_env_pair
+
+    out, checked, pairs = [], 0, {}
+    for where, program, rest in found:
+        if program not in ("ebeac-train", "ebeac-sweep") or _PLACEHOLDER.search(rest) or "--help" in rest:
+            continue
+        if rest.startswith(":"):
+            continue
+        checked += 1
+        try:
+            new = (_train_pairs if program == "ebeac-train" else _sweep_pairs)(rest)
+        except (ValueError, TypeError, OSError) as exc:
+            out.append(f"{where}: `{program}{rest.rstrip()}`: {exc}")
+            continue
+        for pair in new:
+            pairs.setdefault(pair, f"{where}: `{program}{rest.rstrip()}`")
+    for (env_id, hset, algo), where in sorted(pairs.items()):
+        try:
+            check_env_pair(env_id, hset, algo, registry.get(algo).needs_z)
+        except EnvSpecError as exc:
+            out.append(f"{where}: {exc}")
+    return out, checked
+
+
+def test_readme_and_results_commands_give_values_their_programs_accept(monkeypatch):
+    """Every ``ebeac-train`` and ``ebeac-sweep`` command the two files show, parsed by the program's own parser and
+    checked as the program checks it before training: a renamed preset, algo or env, a heuristic set that no longer
+    parses, or a sweep file gone fails here."""
+    monkeypatch.chdir(ROOT)  # sweep files are named relative to the checkout
+    found = [c for name in DOCS for c in readme_commands((ROOT / name).read_text(), name)]
+    bad, checked = value_problems(found)
+    assert not bad, "\n".join(bad)
+    assert checked >= 15
+
+
+def test_the_value_check_catches_bad_values(monkeypatch):
+    """Not vacuous: each kind of bad value is refused, with the program's reason, and the placeholders, ``--help``
+    and output lines are left out."""
+    monkeypatch.chdir(ROOT)
+    made_up = readme_commands(
+        "```bash\nebeac-train --algo sacc\nebeac-train --preset fastest\nebeac-train --total-steps 1e5\n"
+        "ebeac-train --algo ebeac --heuristics distanse\nebeac-train --env drake_env/NoSuchTask-v9\n"
+        "ebeac-sweep sweeps/no-such.yaml\nebeac-sweep sweeps/paper.yaml --set total_steps=-1\n"
+        "ebeac-sweep --algos sac --seeds 0,x\nebeac-train --algo {sac,ebeac}\nebeac-sweep <spec.yaml>\n"
+        "ebeac-train --resume RUN_DIR\nebeac-train --help\n```\nIt prints `ebeac-train: interrupted`."
+    )
+    bad, checked = value_problems(made_up)
+    assert checked == 8, made_up
+    expected = [
+        ("line 2", "invalid choice: 'sacc'"),
+        ("line 3", "invalid choice: 'fastest'"),
+        ("line 4", "invalid int value: '1e5'"),
+        ("line 7", "no-such.yaml"),
+        ("line 8", "total_steps must be >= 1"),
+        ("line 9", "invalid literal for int()"),
+        ("line 5", "distanse"),
+        ("line 6", "NoSuchTask-v9"),
+    ]
+    assert len(bad) == len(expected), "\n".join(bad)
+    for where, reason in expected:
+        assert any(line.startswith(f"README.md {where}: ") and reason in line for line in bad), (where, reason, bad)

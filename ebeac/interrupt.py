@@ -1,10 +1,15 @@
-"""Ctrl-C and SIGTERM as a request to stop at the next step, with a checkpoint there.
+"""Ctrl-C and SIGTERM as a request to stop at the next step, with a checkpoint there; a file, at the next checkpoint.
 
 :class:`StopRequest` turns SIGINT and SIGTERM into a flag that the training loop polls after every env step (after
 every round with collector processes); the loop then writes a checkpoint at that step and raises
 :class:`Interrupted`, which the command lines turn into one line and exit status 128 + signal (130 for SIGINT, 143
 for SIGTERM). A second signal before the checkpoint is written stops at once (``KeyboardInterrupt``): every file is
 written atomically, so that loses the work since the last checkpoint, never a file.
+
+A file named :data:`STOP_FILE` in the run directory is the third way to stop: the trainer stops after its next
+checkpoint (at a segment boundary, where the resumed run goes on exactly as an uninterrupted one), deletes the file
+and raises :class:`Interrupted` with ``at_checkpoint`` set (exit status :data:`STOPPED_AT_CHECKPOINT`). A scheduler
+that must free a machine by a deadline uses it: nothing is cut, and nothing past that checkpoint is lost.
 
 Worker processes (collectors, vector-env workers) ignore both signals (:func:`ignore_stop_signals`): a Ctrl-C in a
 terminal reaches the whole process group, and the trainer, not its workers, decides when to stop; they exit when
@@ -23,18 +28,34 @@ log = logging.getLogger(__name__)
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
+STOP_FILE = "stop-at-checkpoint"
+"""``RUN_DIR/stop-at-checkpoint``: while it exists, the trainer stops after its next checkpoint (and deletes it)."""
+
+STOPPED_AT_CHECKPOINT = 75
+"""``ebeac-train``'s exit status when :data:`STOP_FILE` stopped it (``EX_TEMPFAIL``: not finished, go on later)."""
+
 
 class Interrupted(Exception):
-    """Training stopped on a signal after writing a checkpoint at ``env_steps``."""
+    """Training stopped after writing a checkpoint at ``env_steps``: on a signal (``signum``), or, with
+    ``at_checkpoint``, at a segment boundary because :data:`STOP_FILE` asked (``signum`` 0)."""
 
-    def __init__(self, signum: int, env_steps: int, run_dir: Path | str) -> None:
+    def __init__(self, signum: int, env_steps: int, run_dir: Path | str, at_checkpoint: bool = False) -> None:
         self.signum, self.env_steps, self.run_dir = int(signum), int(env_steps), Path(run_dir)
-        super().__init__(f"interrupted at env_steps={self.env_steps}; resume with: ebeac-train --resume {self.run_dir}")
+        self.at_checkpoint = at_checkpoint
+        if at_checkpoint:
+            text = (
+                f"stopped at its checkpoint at env_steps={self.env_steps}, as {self.run_dir / STOP_FILE} asked; "
+                f"ebeac-train --resume {self.run_dir} goes on exactly"
+            )
+        else:
+            text = f"interrupted at env_steps={self.env_steps}; resume with: ebeac-train --resume {self.run_dir}"
+        super().__init__(text)
 
     @property
     def exit_status(self) -> int:
-        """128 + the signal number, as a shell reports a process killed by it (130 SIGINT, 143 SIGTERM)."""
-        return 128 + self.signum
+        """128 + the signal number, as a shell reports a process killed by it (130 SIGINT, 143 SIGTERM);
+        :data:`STOPPED_AT_CHECKPOINT` for a stop asked by :data:`STOP_FILE`."""
+        return STOPPED_AT_CHECKPOINT if self.at_checkpoint else 128 + self.signum
 
 
 class StopNow(KeyboardInterrupt):

@@ -451,3 +451,44 @@ def test_the_run_lock_is_released_on_errors_and_garbage_collection_and_not_inher
     del trainer
     gc.collect()
     Trainer.resume(run_dir, overrides={"progress": False}).close()  # not refused: collected, released
+
+
+def test_a_sweep_trial_stopped_by_its_stop_file_is_interrupted_and_goes_on_exactly(tmp_path):
+    """A trial whose folder holds ``stop-at-checkpoint`` stops at its first checkpoint, recorded "interrupted" with
+    a note (not failed: the sweep exits 0); run again, it ends with the rows of the same trial run straight through."""
+    from ebeac.interrupt import STOP_FILE
+
+    args = _sweep_args(tmp_path / "s", "--set", "total_steps=180")
+    (trial,) = sweep_grid.grid(sweep_cli.build_spec(_parse(args)))
+    run_dir = Path(trial[1].run_dir)
+    run_dir.mkdir(parents=True)
+    (run_dir / STOP_FILE).touch()
+    record = sweep.run_trial(trial[1].to_dict(), 1)
+    assert record["status"] == "interrupted" and record["env_steps"] == 60, record
+    assert record["note"] == "(stopped at its checkpoint at env_steps=60, as asked; rerun to go on)"
+    assert json.loads((run_dir / "trial.json").read_text())["status"] == "interrupted"
+    assert not (run_dir / STOP_FILE).exists() and [r["env_steps"] for r in _rows(str(run_dir))] == ["60"]
+    assert sweep.run_trial(trial[1].to_dict(), 1)["status"] == "finished"
+
+    (straight,) = sweep_grid.grid(sweep_cli.build_spec(_parse([*args[:5], str(tmp_path / "t"), *args[6:]])))
+    assert sweep.run_trial(straight[1].to_dict(), 1)["status"] == "finished"
+    assert _rows(str(run_dir)) == _rows(straight[1].run_dir) and len(_rows(str(run_dir))) == 3
+
+
+def test_ebeac_train_stopped_by_its_stop_file_exits_75_and_resumes_to_the_whole_run(whole, tmp_path, capsys):
+    """``ebeac-train`` into a folder that holds ``stop-at-checkpoint``: exit status 75 at the first checkpoint, the
+    line saying so, and ``--resume`` ends with the uninterrupted run's rows."""
+    from ebeac.interrupt import STOP_FILE
+
+    run_dir = tmp_path / "part"
+    run_dir.mkdir()
+    (run_dir / STOP_FILE).touch()
+    capsys.readouterr()
+    rc, part = _train(tmp_path, "part", "--total-steps", "240")
+    assert rc == 75
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        f"stopped at its checkpoint at env_steps=60, as {run_dir / STOP_FILE} asked; "
+        f"ebeac-train --resume {run_dir} goes on exactly"
+    )
+    assert cli.main(["--resume", part, "--no-progress"]) == 0
+    assert _rows(part) == _rows(whole)

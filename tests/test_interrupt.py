@@ -4,6 +4,7 @@ goes on from that step (ebeac.interrupt).
 What a resume after an interrupt reproduces: everything up to the interrupted step N (buffer, counters, metrics rows,
 the update-to-data accounting). What differs from an uninterrupted run: the episode in progress at N is cut there
 (its last transition stored as a truncation, as at a segment boundary), and the envs start new episodes at N.
+A stop asked by ``RUN_DIR/stop-at-checkpoint`` happens at the next segment boundary instead, so nothing differs.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 import pytest
 import torch
 
-from ebeac.interrupt import Interrupted
+from ebeac.interrupt import STOP_FILE, STOPPED_AT_CHECKPOINT, Interrupted
 from ebeac.run.trainer import Trainer
 
 MODES = {"sequential": {}, "overlap": {"overlap": True}, "collectors": {"collectors": 1, "collect_chunk": 10}}
@@ -45,6 +46,81 @@ def _buffer_rows(state: dict, n: int) -> dict[str, np.ndarray]:
     rows = {k: v.numpy()[:n] for k, v in state["buffer"]["rows"].items()}
     assert len(rows) >= 8 and all(len(v) == n for v in rows.values()), {k: len(v) for k, v in rows.items()}
     return rows
+
+
+def _tensors_equal(a, b, where: str = "") -> None:
+    """Two nested checkpoint structures hold the same values (tensors and arrays bit for bit)."""
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for key in a:
+            _tensors_equal(a[key], b[key], f"{where}/{key}")
+    elif isinstance(a, list | tuple):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _tensors_equal(x, y, f"{where}[{i}]")
+    elif isinstance(a, torch.Tensor):
+        assert torch.equal(a, b), where
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_array_equal(a, b, err_msg=where)
+    else:
+        assert a == b or (a != a and b != b), (where, a, b)  # NaN == NaN here
+
+
+@pytest.mark.parametrize("mode", sorted(MODES))
+def test_a_stop_file_stops_at_the_next_checkpoint_and_the_resume_is_the_uninterrupted_run(fake_heuristics, tiny, mode):
+    """``RUN_DIR/stop-at-checkpoint`` made mid-segment (step 140 of segment 2, 100-200) stops the run at that
+    segment's end, 200, with its checkpoint; the file is gone, the exit status is 75, and the resumed run is the
+    uninterrupted one: the same metrics rows (but wall clock), and the same networks, optimizers and replay buffer."""
+    options = dict(algo="ebeac", total_steps=300, **MODES[mode])
+    whole = tiny(**options)
+    Trainer(whole).train()
+
+    cfg = tiny(**options)
+    stop_file = Path(cfg.run_dir) / STOP_FILE
+
+    def ask(index, info):
+        if index == 90:
+            stop_file.touch()
+
+    with pytest.raises(Interrupted) as caught:
+        Trainer(cfg, on_update=ask).train()
+    stop = caught.value
+    assert stop.at_checkpoint and stop.env_steps == 200 and stop.exit_status == STOPPED_AT_CHECKPOINT == 75
+    assert str(stop) == (
+        f"stopped at its checkpoint at env_steps=200, as {stop_file} asked; "
+        f"ebeac-train --resume {cfg.run_dir} goes on exactly"
+    )
+    assert not stop_file.exists()
+    state = _state(cfg.run_dir)
+    assert state["meta"]["env_steps"] == 200 and state["trainer"]["segment_tally"] is None
+
+    assert Trainer.resume(cfg.run_dir).train()["env_steps"] == 300
+    skip = {"wall_s", "env_steps_per_s", "updates_per_s"}
+    rows = [
+        {k: v for k, v in r.items() if k not in skip} for r in csv.DictReader(open(Path(cfg.run_dir) / "metrics.csv"))
+    ]
+    ref = [
+        {k: v for k, v in r.items() if k not in skip} for r in csv.DictReader(open(Path(whole.run_dir) / "metrics.csv"))
+    ]
+    assert [r["env_steps"] for r in rows] == ["100", "200", "300"] and rows == ref
+    final, ref_state = _state(cfg.run_dir), _state(whole.run_dir)
+    for key in ("agent", "buffer"):
+        _tensors_equal(final[key], ref_state[key], key)
+    assert final["trainer"]["counters"] | {"wall_s": 0} == ref_state["trainer"]["counters"] | {"wall_s": 0}
+
+
+def test_a_stop_file_in_the_last_segment_is_used_up_and_the_run_finishes(fake_heuristics, tiny):
+    """Asked in the final segment, the run finishes there, as it would have, and the request is used up: the file
+    is deleted, so a later ``--resume --total-steps`` longer run is not stopped by it."""
+    cfg = tiny(algo="sac", total_steps=200)
+    stop_file = Path(cfg.run_dir) / STOP_FILE
+
+    def ask(index, info):
+        if index == 120:  # in segment 2, the last
+            stop_file.touch()
+
+    assert Trainer(cfg, on_update=ask).train()["env_steps"] == 200
+    assert not stop_file.exists()
 
 
 @pytest.mark.parametrize("mode", sorted(MODES))

@@ -56,7 +56,7 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
     """Train (or resume) one trial; returns its status record. Runs inside a Ray task."""
     import torch
 
-    from ebeac.interrupt import Interrupted, StopRequest
+    from ebeac.interrupt import STOP_FILE, Interrupted, StopRequest
     from ebeac.run.resume import resume_config
     from ebeac.run.rundir import RunDirInUse, RunDirLock
     from ebeac.run.trainer import Trainer
@@ -86,7 +86,7 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
                 except CheckpointError as exc:
                     log.warning("trial %s: cannot resume (%s); starting it again", run_dir.name, exc)
             if trainer is None:
-                if any(p.name not in (".lock", STATUS_FILE) for p in run_dir.iterdir()):
+                if any(p.name not in (".lock", STATUS_FILE, STOP_FILE) for p in run_dir.iterdir()):
                     _discard(run_dir)  # no usable checkpoint: start it again (the old files are kept aside)
                     fresh = RunDirLock(run_dir)  # the new folder's lock, taken before the moved one is let go
                     lock.release()
@@ -95,8 +95,10 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
             trainer.stop = StopRequest(escalate=False)  # the stop signal and the driver's cancel: one request
             row = trainer.train()
             record = {"status": "finished", "final": {k: v for k, v in row.items() if isinstance(v, int | float)}}
-        except Interrupted as exc:  # the sweep was stopped (ray.cancel): a checkpoint at this step was written
+        except Interrupted as exc:  # the sweep was stopped (ray.cancel), or its stop file: a checkpoint was written
             record = {"status": "interrupted", "env_steps": exc.env_steps}
+            if exc.at_checkpoint:
+                record["note"] = f"(stopped at its checkpoint at env_steps={exc.env_steps}, as asked; rerun to go on)"
         except Exception as exc:  # a failed trial is reported; the sweep goes on
             record = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
         record["wall_s"] = time.time() - t0

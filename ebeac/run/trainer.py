@@ -33,7 +33,7 @@ from ebeac.algos.learner import make_learner
 from ebeac.config import TrainConfig
 from ebeac.errors import CheckpointError, UserInputError
 from ebeac.eval.policy import Policy
-from ebeac.interrupt import Interrupted, StopRequest
+from ebeac.interrupt import STOP_FILE, Interrupted, StopRequest
 from ebeac.rollout.behaviour import Behaviour
 from ebeac.rollout.buffer import ReplayBuffer
 from ebeac.rollout.collectors import CollectorPool
@@ -244,7 +244,19 @@ class Trainer:
             )
             if self.stop.requested and c["env_steps"] < cfg.total_steps:  # it came during the evaluation
                 raise Interrupted(self.stop.signum or 2, c["env_steps"], self.run_dir)
+            if self._stop_file_taken() and c["env_steps"] < cfg.total_steps:  # at the last one it just finishes
+                raise Interrupted(0, c["env_steps"], self.run_dir, at_checkpoint=True)
         return row
+
+    def _stop_file_taken(self) -> bool:
+        """Whether ``RUN_DIR/stop-at-checkpoint`` (:data:`~ebeac.interrupt.STOP_FILE`) asks to stop here, after the
+        checkpoint just written; the file is deleted (at the last checkpoint too), so a resume goes on."""
+        path = self.run_dir / STOP_FILE
+        if not path.exists():
+            return False
+        path.unlink(missing_ok=True)
+        log.warning("%s: stopping at this checkpoint (env_steps=%d), as asked", path, self.counters["env_steps"])
+        return True
 
     def _segment_seed_words(self) -> list[int]:
         """(seed, segment), and the env step too where the segment resumes after an interrupt: its episodes start

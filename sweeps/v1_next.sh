@@ -7,17 +7,21 @@
 # (v1-reuse-pickandplace.yaml seed-major, SAC before EBE-AC(0.1); then v1-reuse-offcentre.yaml seed-major, SAC,
 # EBE-AC(0.1) with the default set, then with com). A trial that is finished (here in runs/, or committed) or running
 # is skipped; the next part-1 (or part-3) trial that cannot finish ends that part's turn, never skipping to a later
-# trial of it.
+# trial of it. Last (addendum 2026-12-24 04:43 UTC), when none of that starts a trial and at least STOP_LEAD + 10
+# minutes are left: part 1's next unfinished trial all the same (else part 3's), which `--stop-all` stops at a
+# checkpoint before END (RUN_DIR/stop-at-checkpoint: the resumed trial is exactly the uninterrupted one).
 #   bash sweeps/v1_next.sh END          # END: the session's end, HH:MM (UTC, today) or seconds since the epoch
 #   bash sweeps/v1_next.sh --core TRIAL_DIR END   # wait until TRIAL_DIR has finished, then give its core one trial
-#                                       # after another by the rule, until 5 minutes before END
+#                                       # after another by the rule, until STOP_LEAD minutes before END
+#   bash sweeps/v1_next.sh --stop-all END   # at STOP_LEAD minutes before END, ask every running v1 trial to stop
+#                                       # at its next checkpoint (one segment: about 4 minutes); start it once
 # V1_DRY_RUN=1 prints the command instead of running it (and why, on stderr); else why goes to logs/chain.log.
 # Minutes a trial needs, one core at nice 19 on the AMD EPYC: measured with nothing heavy beside it SAC 63-70 and
 # EBE-AC(0.1) 92-108 (RESULTS.md, "Compute so far (v1)"), so 75 and 110 with a margin; CrossQ is not measured on v1
 # (a guess between the two: 110). V1_SAC_MIN, V1_EBEAC_MIN and V1_CROSSQ_MIN override them. Part 3 from its
 # learnability runs (RESULTS.md, the same section: Pick-and-Place-v4 at 300k about 75 and 100, OffCentreLift at 200k
 # about 65 and 90) with a margin: V1_PP_SAC_MIN 85, V1_PP_EBEAC_MIN 115, V1_OC_SAC_MIN 75, V1_OC_EBEAC_MIN 100 (both
-# of its EBE-AC arms).
+# of its EBE-AC arms). V1_STOP_LEAD_MIN: STOP_LEAD, 10.
 set -uo pipefail
 self=$(realpath "$0")
 cd "$(dirname "$self")/.."
@@ -28,6 +32,7 @@ PP_SAC_MIN=${V1_PP_SAC_MIN:-85}
 PP_EBEAC_MIN=${V1_PP_EBEAC_MIN:-115}
 OC_SAC_MIN=${V1_OC_SAC_MIN:-75}
 OC_EBEAC_MIN=${V1_OC_EBEAC_MIN:-100}
+STOP_LEAD=${V1_STOP_LEAD_MIN:-10}
 DEFAULT_SET=distance,alignment,grasp
 command -v python3 > /dev/null || { echo "v1_next.sh: needs python3 on PATH" >&2; exit 2; }
 mkdir -p logs
@@ -90,7 +95,7 @@ start() {  # SWEEP ALGO SEED [HEURISTIC_SET]
 }
 
 next() {  # END_EPOCH
-    local end=$1 s pair name rest need algo sweep
+    local end=$1 s pair name rest need algo sweep anyway=()
     for entry in $(for s in 0 1 2 3 4 5 6 7 8 9; do
                        echo "v1-main:sac:$SAC_MIN:sac-s$s:$s v1-main:ebeac:0.1:$EBEAC_MIN:ebeac-eps0.1-distance+alignment+grasp-s$s:$s"
                    done; for s in 0 1 2 3 4; do echo "v1-main-crossq:crossq:$CROSSQ_MIN:crossq-s$s:$s"; done); do
@@ -102,6 +107,7 @@ next() {  # END_EPOCH
             start "$sweep" "$algo" "$s"
         fi
         say "part 1: $name cannot finish by $(date -u -d "@$end" +%H:%M) ($need min); part 2"
+        anyway=("part 1: $name" "$sweep" "$algo" "$s")
         break
     done
     for s in 0 1 2 3 4; do
@@ -129,11 +135,33 @@ next() {  # END_EPOCH
             start "$sweep" "$algo" "$s" "$hset"
         fi
         say "part 3: $sweep $name cannot finish by $(date -u -d "@$end" +%H:%M) ($need min)"
+        [ ${#anyway[@]} -eq 0 ] && anyway=("part 3: $sweep $name" "$sweep" "$algo" "$s" "$hset")
         break
     done
-    say "no part-1 trial can finish, no part-2 trial is left, and no part-3 trial can finish"
+    if [ ${#anyway[@]} -gt 0 ] && [ $(($(date +%s) + (STOP_LEAD + 10) * 60)) -le "$end" ]; then
+        say "${anyway[0]} starts though it cannot finish: --stop-all stops it at a checkpoint $STOP_LEAD min before $(date -u -d "@$end" +%H:%M), and it goes on exactly next session"
+        start "${anyway[@]:1}"
+    fi
+    say "no part-1 trial can finish, no part-2 trial is left, no part-3 trial can finish, and none can train $((STOP_LEAD + 10)) min before $(date -u -d "@$end" +%H:%M)"
     [ -n "${V1_DRY_RUN:-}" ] && echo "nothing"
     exit 3
+}
+
+stop_all() {  # END_EPOCH: at STOP_LEAD minutes before it, every running v1 trial of this checkout stops at a checkpoint
+    local end=$1 wait f dir
+    wait=$((end - STOP_LEAD * 60 - $(date +%s)))
+    [ "$wait" -gt 0 ] && sleep "$wait"
+    for f in runs/sweeps/v1-*/*/trial.json; do
+        [ "$(status "$f")" = running ] || continue
+        dir=$(dirname "$f")
+        if [ -n "${V1_DRY_RUN:-}" ]; then
+            echo "touch $dir/stop-at-checkpoint"
+        else
+            touch "$dir/stop-at-checkpoint"
+        fi
+        say "$dir: asked to stop at its next checkpoint ($STOP_LEAD min before $(date -u -d "@$end" +%H:%M))"
+    done
+    exit 0
 }
 
 if [ "${1:-}" = --core ]; then
@@ -141,11 +169,13 @@ if [ "${1:-}" = --core ]; then
     dir=$2
     end=$(epoch "$3") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$3'" >&2; exit 2; }
     [ -f "$dir/trial.json" ] || { echo "v1_next.sh: no trial at $dir (no trial.json)" >&2; exit 2; }
-    # until it ends (finished, failed or interrupted: the core is free either way) or the session nearly has
-    while [ "$(status "$dir/trial.json")" = running ] && [ $(($(date +%s) + 300)) -lt "$end" ]; do sleep 30; done
+    # until it ends (finished, failed or interrupted: the core is free either way) or --stop-all's time has come
+    while [ "$(status "$dir/trial.json")" = running ] && [ $(($(date +%s) + STOP_LEAD * 60)) -lt "$end" ]; do
+        sleep 30
+    done
     say "$dir: $(status "$dir/trial.json")"
     for _ in 1 2 3 4 5 6 7 8; do
-        [ $(($(date +%s) + 300)) -ge "$end" ] && break
+        [ $(($(date +%s) + STOP_LEAD * 60)) -ge "$end" ] && break
         bash "$self" "$end"
         rc=$?
         [ $rc -eq 0 ] || { say "v1_next.sh $end exited $rc; this core gets nothing more"; break; }
@@ -153,6 +183,11 @@ if [ "${1:-}" = --core ]; then
     done
     exit 0
 fi
-[ $# -eq 1 ] || { echo "usage: bash sweeps/v1_next.sh END  (HH:MM UTC or epoch seconds) | --core TRIAL_DIR END" >&2; exit 2; }
+if [ "${1:-}" = --stop-all ]; then
+    [ $# -eq 2 ] || { echo "usage: bash sweeps/v1_next.sh --stop-all END" >&2; exit 2; }
+    end=$(epoch "$2") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$2'" >&2; exit 2; }
+    stop_all "$end"
+fi
+[ $# -eq 1 ] || { echo "usage: bash sweeps/v1_next.sh END  (HH:MM UTC or epoch seconds) | --core TRIAL_DIR END | --stop-all END" >&2; exit 2; }
 end=$(epoch "$1") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$1'" >&2; exit 2; }
 next "$end"

@@ -124,14 +124,20 @@ def test_part_three_in_the_plans_order_once_part_two_is_done(tree):
         proc.kill()
         proc.wait()
     _trial(tree, "results/v1-diayn/trials", f"{C}-s4", "finished")
+    # nothing can finish: part 1's next trial all the same, to be stopped at a checkpoint before the end
     done = _next(tree, 80)
-    assert done.returncode == 3 and done.stdout == "nothing\n"
+    assert done.returncode == 0 and done.stdout == _cmd("ebeac:0.1 9")
     assert f"part 3: {pp} sac-s0 cannot finish by" in done.stderr and "(85 min)" in done.stderr
+    assert f"part 1: {E}-s9 starts though it cannot finish: --stop-all stops it at a checkpoint 10 min" in done.stderr
+    done = _next(tree, 19)  # but not with less than 10 + 10 minutes left
+    assert done.returncode == 3 and done.stdout == "nothing\n" and "none can train 20 min before" in done.stderr
     _finish(tree, part2=False)  # now all of part 1 as well
     _trial(tree, "results/v1-reuse/pickandplace/trials", "sac-s0", "finished")
     assert _next(tree, 116).stdout == _cmd("ebeac:0.1 0", pp, d)  # SAC before EBE-AC(0.1), 115 minutes
-    # the next part-3 trial cannot finish: nothing, not a later (shorter) one such as PickAndPlace SAC s1
-    assert _next(tree, 110).stdout == "nothing\n"
+    # the next part-3 trial cannot finish: it starts all the same (part 1 is done), not a later (shorter) one such as
+    # PickAndPlace SAC s1 that could
+    done = _next(tree, 110)
+    assert done.stdout == _cmd("ebeac:0.1 0", pp, d) and f"part 3: {pp} {E}-s0 starts though" in done.stderr
     for s in range(5):
         for name in (f"sac-s{s}", f"{E}-s{s}"):
             _trial(tree, "results/v1-reuse/pickandplace/trials", name, "finished")
@@ -172,3 +178,31 @@ def test_nothing_left_and_bad_end(tree):
     )
     done = _next(tree, 0, "12:00", "13:00")
     assert done.returncode == 2 and done.stderr.startswith("usage: bash sweeps/v1_next.sh END")
+
+
+def test_stop_all_asks_every_running_v1_trial_to_stop_at_its_checkpoint(tree):
+    """``--stop-all END``, STOP_LEAD (10) minutes or less before END: a stop file in each running trial of every v1
+    sweep, none in a finished or interrupted one; the dry run only lists them. Earlier it waits."""
+    for folder, name, status in (("v1-main", "sac-s9", "running"), ("v1-main", f"{E}-s8", "finished"),
+                                 ("v1-reuse-pickandplace", "sac-s0", "running"), ("v1-diayn", "diayn-s0",
+                                 "interrupted")):  # fmt: skip
+        _trial(tree, f"runs/sweeps/{folder}", name, status)
+    end = str(int(time.time() + 9 * 60))
+    dry = _next(tree, 0, "--stop-all", end)
+    assert dry.returncode == 0 and sorted(dry.stdout.splitlines()) == [
+        "touch runs/sweeps/v1-main/sac-s9/stop-at-checkpoint",
+        "touch runs/sweeps/v1-reuse-pickandplace/sac-s0/stop-at-checkpoint",
+    ]
+    assert not list(tree.glob("runs/sweeps/*/*/stop-at-checkpoint"))
+    real = subprocess.run(["bash", "sweeps/v1_next.sh", "--stop-all", end], cwd=tree, capture_output=True, text=True,
+                          env={"PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin"}, timeout=60)  # fmt: skip
+    assert real.returncode == 0 and real.stdout == ""
+    assert sorted(str(p.relative_to(tree)) for p in tree.glob("runs/sweeps/*/*/stop-at-checkpoint")) == [
+        "runs/sweeps/v1-main/sac-s9/stop-at-checkpoint",
+        "runs/sweeps/v1-reuse-pickandplace/sac-s0/stop-at-checkpoint",
+    ]
+    assert (tree / "logs" / "chain.log").read_text().count("asked to stop at its next checkpoint") == 2
+    t0 = time.time()  # 10 minutes and 3 seconds before END: it waits those 3 seconds first
+    late = _next(tree, 0, "--stop-all", str(int(t0) + 10 * 60 + 3))
+    assert late.stdout.count("touch ") == 2 and time.time() - t0 >= 2
+    assert _next(tree, 0, "--stop-all").returncode == 2

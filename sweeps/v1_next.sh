@@ -15,6 +15,10 @@
 #                                       # after another by the rule, until STOP_LEAD minutes before END
 #   bash sweeps/v1_next.sh --stop-all END   # at STOP_LEAD minutes before END, ask every running v1 trial to stop
 #                                       # at its next checkpoint (one segment: about 4 minutes); start it once
+#   bash sweeps/v1_next.sh --cores K END    # a whole session in one command (in the background, at its start): K
+#                                       # cores, each one trial after another by the rule, and --stop-all
+# A partly run trial needs its minutes scaled to the steps it has left (its metrics.csv's last env_steps; addendum
+# 2026-12-24 04:47 UTC).
 # V1_DRY_RUN=1 prints the command instead of running it (and why, on stderr); else why goes to logs/chain.log.
 # Minutes a trial needs, one core at nice 19 on the AMD EPYC: measured with nothing heavy beside it SAC 63-70 and
 # EBE-AC(0.1) 92-108 (RESULTS.md, "Compute so far (v1)"), so 75 and 110 with a margin; CrossQ is not measured on v1
@@ -83,6 +87,20 @@ done_or_running() {  # SWEEP NAME ALGO SEED COMMITTED_DIR [HEURISTIC_SET]
     return 1
 }
 
+minutes() {  # NEED SWEEP NAME: NEED scaled to the steps a partly run trial has left (its metrics.csv, config.json)
+    python3 - "$1" "runs/sweeps/$2/$3" << 'PY'
+import csv, json, math, sys
+need, folder = int(sys.argv[1]), sys.argv[2]
+try:
+    total = json.load(open(f"{folder}/config.json"))["total_steps"]
+    rows = list(csv.DictReader(open(f"{folder}/metrics.csv")))
+    done = int(float(rows[-1]["env_steps"])) if rows else 0
+    print(max(1, math.ceil(need * (total - done) / total)))
+except (OSError, KeyError, ValueError, ZeroDivisionError):
+    print(need)
+PY
+}
+
 start() {  # SWEEP ALGO SEED [HEURISTIC_SET]
     local cmd=(nice -n 19 ebeac-sweep "sweeps/$1.yaml" --algos "$2")
     [ -n "${4:-}" ] && cmd+=(--heuristics "$4")
@@ -102,6 +120,7 @@ next() {  # END_EPOCH
         IFS=: read -r sweep rest <<< "$entry"
         s=${rest##*:}; rest=${rest%:*}; name=${rest##*:}; rest=${rest%:*}; need=${rest##*:}; algo=${rest%:*}
         done_or_running "$sweep" "$name" "$algo" "$s" results/v1-main/trials && continue
+        need=$(minutes "$need" "$sweep" "$name")
         if [ $(($(date +%s) + need * 60)) -le "$end" ]; then
             say "part 1: $name can finish by $(date -u -d "@$end" +%H:%M) ($need min); starting it"
             start "$sweep" "$algo" "$s"
@@ -130,6 +149,7 @@ next() {  # END_EPOCH
         IFS='|' read -r sweep algo hset need name s <<< "$entry"
         [ "$hset" = - ] && hset=
         done_or_running "$sweep" "$name" "$algo" "$s" "results/v1-reuse/${sweep#v1-reuse-}/trials" "$hset" && continue
+        need=$(minutes "$need" "$sweep" "$name")
         if [ $(($(date +%s) + need * 60)) -le "$end" ]; then
             say "part 3: $sweep $name can finish by $(date -u -d "@$end" +%H:%M) ($need min); starting it"
             start "$sweep" "$algo" "$s" "$hset"
@@ -161,7 +181,17 @@ stop_all() {  # END_EPOCH: at STOP_LEAD minutes before it, every running v1 tria
         fi
         say "$dir: asked to stop at its next checkpoint ($STOP_LEAD min before $(date -u -d "@$end" +%H:%M))"
     done
-    exit 0
+}
+
+core() {  # END_EPOCH: one trial after another on this core, by the rule, until STOP_LEAD minutes before END
+    local end=$1 rc
+    for _ in 1 2 3 4 5 6 7 8; do
+        [ $(($(date +%s) + STOP_LEAD * 60)) -ge "$end" ] && break
+        bash "$self" "$end"
+        rc=$?
+        [ $rc -eq 0 ] || { say "v1_next.sh $end exited $rc; this core gets nothing more"; break; }
+        sleep "${V1_PAUSE_S:-20}"
+    done
 }
 
 if [ "${1:-}" = --core ]; then
@@ -174,20 +204,28 @@ if [ "${1:-}" = --core ]; then
         sleep 30
     done
     say "$dir: $(status "$dir/trial.json")"
-    for _ in 1 2 3 4 5 6 7 8; do
-        [ $(($(date +%s) + STOP_LEAD * 60)) -ge "$end" ] && break
-        bash "$self" "$end"
-        rc=$?
-        [ $rc -eq 0 ] || { say "v1_next.sh $end exited $rc; this core gets nothing more"; break; }
-        sleep 20
+    core "$end"
+    exit 0
+fi
+if [ "${1:-}" = --cores ]; then  # a whole session: K cores by the rule, and --stop-all
+    [ $# -eq 3 ] || { echo "usage: bash sweeps/v1_next.sh --cores K END" >&2; exit 2; }
+    case "$2" in ''|*[!0-9]*|0) echo "v1_next.sh: K must be a whole number >= 1, got '$2'" >&2; exit 2 ;; esac
+    end=$(epoch "$3") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$3'" >&2; exit 2; }
+    say "session: $2 cores until $(date -u -d "@$end" +%H:%M)"
+    for ((k = 1; k <= $2; k++)); do
+        core "$end" &
+        sleep "${V1_STAGGER_S:-15}"   # so the next core sees this one's trial running
     done
+    stop_all "$end"
+    wait
     exit 0
 fi
 if [ "${1:-}" = --stop-all ]; then
     [ $# -eq 2 ] || { echo "usage: bash sweeps/v1_next.sh --stop-all END" >&2; exit 2; }
     end=$(epoch "$2") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$2'" >&2; exit 2; }
     stop_all "$end"
+    exit 0
 fi
-[ $# -eq 1 ] || { echo "usage: bash sweeps/v1_next.sh END  (HH:MM UTC or epoch seconds) | --core TRIAL_DIR END | --stop-all END" >&2; exit 2; }
+[ $# -eq 1 ] || { echo "usage: bash sweeps/v1_next.sh END  (HH:MM UTC or epoch seconds) | --core TRIAL_DIR END | --cores K END | --stop-all END" >&2; exit 2; }
 end=$(epoch "$1") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$1'" >&2; exit 2; }
 next "$end"

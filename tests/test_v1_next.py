@@ -206,3 +206,50 @@ def test_stop_all_asks_every_running_v1_trial_to_stop_at_its_checkpoint(tree):
     late = _next(tree, 0, "--stop-all", str(int(t0) + 10 * 60 + 3))
     assert late.stdout.count("touch ") == 2 and time.time() - t0 >= 2
     assert _next(tree, 0, "--stop-all").returncode == 2
+
+
+def test_minutes_are_scaled_to_the_steps_a_partly_run_trial_has_left(tree):
+    """EBE-AC(0.1) s0 stopped at 150k of 300k needs 55 of its 110 minutes: it can finish in 60."""
+    _trial(tree, "results/v1-main/trials", "sac-s0", "finished")
+    assert _next(tree, 60).stdout == _cmd("diayn 0", "v1-diayn")
+    d = tree / "runs" / "sweeps" / "v1-main" / f"{E}-s0"
+    _trial(tree, "runs/sweeps/v1-main", f"{E}-s0", "interrupted")
+    (d / "config.json").write_text(json.dumps({"total_steps": 300000}))
+    (d / "metrics.csv").write_text("env_steps,episodes\n10000,100\n150000,1500\n")
+    done = _next(tree, 60)
+    assert done.stdout == _cmd("ebeac:0.1 0") and f"{E}-s0 can finish by" in done.stderr and "(55 min)" in done.stderr
+
+
+def test_cores_runs_a_session_one_trial_after_another_and_stops_them_at_the_end(tree):
+    """``--cores 2 END``: two cores, staggered, each starting the rule's next trial (never one the other runs) until
+    STOP_LEAD minutes before END, then ``--stop-all``; with a fake ebeac-sweep that "finishes" its trial in 3 s."""
+    fake = tree / "bin" / "ebeac-sweep"
+    fake.parent.mkdir()
+    fake.write_text(
+        '#!/bin/bash\necho "$*" >> calls.txt\nsleep 3\nsweep=$(basename "$1" .yaml)\n'
+        "case $3 in sac) n=sac-s$5 ;; diayn) n=diayn-s$5 ;; ebeac-diayn:0.2) n=" + C + "-s$5 ;; *) n=other ;; esac\n"
+        'mkdir -p runs/sweeps/$sweep/$n && echo \'{"status": "finished"}\' > runs/sweeps/$sweep/$n/trial.json\n'
+    )
+    fake.chmod(0o755)
+    _trial(tree, "runs/sweeps/v1-reuse-pickandplace", "sac-s0", "running")  # as a trial of an earlier start would be
+    env = {"PATH": f"{fake.parent}:{Path(sys.executable).parent}:/usr/bin:/bin", "V1_SAC_MIN": "1",
+           "V1_STAGGER_S": "5", "V1_PAUSE_S": "1"}  # fmt: skip
+    t0 = time.time()
+    end = str(int(t0) + 10 * 60 + 30)
+    done = subprocess.run(["bash", "sweeps/v1_next.sh", "--cores", "2", end], cwd=tree, capture_output=True,
+                          text=True, env=env, timeout=120)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    calls = (tree / "calls.txt").read_text().splitlines()
+    assert calls[:2] == [
+        "sweeps/v1-main.yaml --algos sac --seeds 0 --max-trials 1",  # SAC s0 can finish (1 min); then EBE-AC(0.1)
+        "sweeps/v1-diayn.yaml --algos diayn --seeds 0 --max-trials 1",  # s0 cannot (110), so part 2
+    ], calls
+    assert len(calls) == len(set(calls)) >= 3, calls  # one trial after another, none started twice
+    assert (tree / "runs/sweeps/v1-reuse-pickandplace/sac-s0/stop-at-checkpoint").exists()
+    log = (tree / "logs" / "chain.log").read_text()
+    assert "session: 2 cores until" in log and "asked to stop at its next checkpoint" in log
+    assert time.time() - t0 < 30 + 3 + 60  # nothing started after END - 10 min outlives its 3 s
+    for bad, why in (("x", "K must be a whole number >= 1, got 'x'"), ("0", "K must be a whole number >= 1, got '0'")):
+        out = subprocess.run(["bash", "sweeps/v1_next.sh", "--cores", bad, end], cwd=tree, capture_output=True,
+                             text=True, env=env, timeout=60)  # fmt: skip
+        assert out.returncode == 2 and out.stderr.strip() == f"v1_next.sh: {why}"

@@ -13,8 +13,9 @@
 #   bash sweeps/v1_next.sh END          # END: the session's end, HH:MM (UTC, today) or seconds since the epoch
 #   bash sweeps/v1_next.sh --core TRIAL_DIR END   # wait until TRIAL_DIR has finished, then give its core one trial
 #                                       # after another by the rule, until STOP_LEAD minutes before END
-#   bash sweeps/v1_next.sh --stop-all END   # at STOP_LEAD minutes before END, ask every running v1 trial to stop
-#                                       # at its next checkpoint (one segment: about 4 minutes); start it once
+#   bash sweeps/v1_next.sh --stop-all END   # from STOP_LEAD minutes before END, ask every v1 trial in training
+#                                       # that cannot finish by END to stop at its next checkpoint (one segment:
+#                                       # about 4 minutes); start it once a session
 #   bash sweeps/v1_next.sh --cores K END    # a whole session in one command (in the background, at its start): K
 #                                       # cores, each one trial after another by the rule, and --stop-all
 # A partly run trial needs its minutes scaled to the steps it has left (its metrics.csv's last env_steps; addendum
@@ -57,8 +58,9 @@ say() {  # to logs/chain.log (dry run: to stderr)
     if [ -n "${V1_DRY_RUN:-}" ]; then echo "$*" >&2; else echo "$(date -u +%H:%M:%S) $*" >> logs/chain.log; fi
 }
 
-status() {  # a trial.json's status, or nothing
-    python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['status'])" "$1" 2> /dev/null
+status() {  # a trial.json's status, or nothing (its only unescaped "status" key: ebeac.files.write_json's JSON)
+    [ -f "$1" ] || return 0
+    grep -m1 -o '"status": "[a-z_]*"' "$1" 2> /dev/null | sed 's/^"status": "//; s/"$//'
 }
 
 running() {  # REGEX: is a process of this checkout (its working directory) running a command line that matches?
@@ -84,6 +86,7 @@ done_or_running() {  # SWEEP NAME ALGO SEED COMMITTED_DIR [HEURISTIC_SET]
     running "bin/ebeac-sweep sweeps/$sweep\.yaml --algos $algo ${hset:+--heuristics $hset }--seeds $seed " && return 0
     # a trial of a sweep started without --algos (the session's `bash sweeps/v1.sh run 2`)
     [ "$here" = running ] && running "bin/ebeac-sweep sweeps/$sweep\.yaml --max-trials" && return 0
+    claimed "$sweep" "$name" && return 0
     return 1
 }
 
@@ -96,37 +99,91 @@ try:
     rows = list(csv.DictReader(open(f"{folder}/metrics.csv")))
     done = int(float(rows[-1]["env_steps"])) if rows else 0
     print(max(1, math.ceil(need * (total - done) / total)))
-except (OSError, KeyError, ValueError, ZeroDivisionError):
+except Exception:  # no run yet, or unreadable files: the whole trial's minutes
     print(need)
 PY
 }
 
-start() {  # SWEEP ALGO SEED [HEURISTIC_SET]
-    local cmd=(nice -n 19 ebeac-sweep "sweeps/$1.yaml" --algos "$2")
-    [ -n "${4:-}" ] && cmd+=(--heuristics "$4")
-    cmd+=(--seeds "$3" --max-trials 1)
+need_of() {  # NEED SWEEP NAME: minutes() if it prints a whole number, else NEED
+    local m
+    m=$(minutes "$@" 2> /dev/null)
+    [[ $m =~ ^[0-9]+$ ]] && echo "$m" || echo "$1"
+}
+
+training() {  # DIR: does a process hold DIR/.lock open (a trainer of this trial: ebeac.run.rundir's flock)?
+    python3 - "$1/.lock" << 'PY'
+import os, sys
+target = os.path.realpath(sys.argv[1])
+for pid in filter(str.isdigit, os.listdir("/proc")):
+    try:
+        fds = os.listdir(f"/proc/{pid}/fd")
+    except OSError:
+        continue
+    for fd in fds:
+        try:
+            if os.readlink(f"/proc/{pid}/fd/{fd}") == target:
+                sys.exit(0)
+        except OSError:
+            pass
+sys.exit(1)
+PY
+}
+
+arm_min() {  # SWEEP NAME: the minutes the rule takes that trial's arm to need
+    case "$1:$2" in
+        v1-main:sac-*) echo "$SAC_MIN" ;;
+        v1-main-crossq:*) echo "$CROSSQ_MIN" ;;
+        v1-reuse-pickandplace:sac-*) echo "$PP_SAC_MIN" ;;
+        v1-reuse-pickandplace:*) echo "$PP_EBEAC_MIN" ;;
+        v1-reuse-offcentre:sac-*) echo "$OC_SAC_MIN" ;;
+        v1-reuse-offcentre:*) echo "$OC_EBEAC_MIN" ;;
+        *) echo "$EBEAC_MIN" ;;
+    esac
+}
+
+claimed() {  # SWEEP NAME: did a core of this checkout choose this trial in the last 120 s (logs/v1_claims)?
+    [ -f logs/v1_claims ] || return 1
+    awk -v t="$(($(date +%s) - 120))" -v n="$1/$2" '$1 >= t && $2 == n { found = 1 } END { exit !found }' logs/v1_claims
+}
+
+start() {  # SWEEP NAME ALGO SEED [HEURISTIC_SET]
+    local cmd=(nice -n 19 ebeac-sweep "sweeps/$1.yaml" --algos "$3")
+    [ -n "${5:-}" ] && cmd+=(--heuristics "$5")
+    cmd+=(--seeds "$4" --max-trials 1)
     if [ -n "${V1_DRY_RUN:-}" ]; then
         echo "${cmd[*]}"
         exit 0
     fi
+    echo "$(date +%s) $1/$2" >> logs/v1_claims   # the other core skips it while this one starts it
+    rm -f "runs/sweeps/$1/$2/stop-at-checkpoint"   # a request left from a session that ended before the checkpoint
+    exec 9>&-                                      # the choice is made: let the other core choose
     exec "${cmd[@]}"
 }
 
 next() {  # END_EPOCH
     local end=$1 s pair name rest need algo sweep anyway=()
+    if [ $(($(date +%s) + STOP_LEAD * 60)) -ge "$end" ]; then  # --stop-all's time: nothing starts
+        say "less than $STOP_LEAD min before $(date -u -d "@$end" +%H:%M): no trial starts"
+        [ -n "${V1_DRY_RUN:-}" ] && echo "nothing"
+        exit 3
+    fi
+    if [ -z "${V1_DRY_RUN:-}" ]; then  # one core chooses at a time (released by start(), or on exit)
+        exec 9>> logs/.v1_next.lock
+        flock 9
+    fi
     for entry in $(for s in 0 1 2 3 4 5 6 7 8 9; do
                        echo "v1-main:sac:$SAC_MIN:sac-s$s:$s v1-main:ebeac:0.1:$EBEAC_MIN:ebeac-eps0.1-distance+alignment+grasp-s$s:$s"
                    done; for s in 0 1 2 3 4; do echo "v1-main-crossq:crossq:$CROSSQ_MIN:crossq-s$s:$s"; done); do
         IFS=: read -r sweep rest <<< "$entry"
         s=${rest##*:}; rest=${rest%:*}; name=${rest##*:}; rest=${rest%:*}; need=${rest##*:}; algo=${rest%:*}
         done_or_running "$sweep" "$name" "$algo" "$s" results/v1-main/trials && continue
-        need=$(minutes "$need" "$sweep" "$name")
+        need=$(need_of "$need" "$sweep" "$name")
         if [ $(($(date +%s) + need * 60)) -le "$end" ]; then
             say "part 1: $name can finish by $(date -u -d "@$end" +%H:%M) ($need min); starting it"
-            start "$sweep" "$algo" "$s"
+            start "$sweep" "$name" "$algo" "$s"
         fi
         say "part 1: $name cannot finish by $(date -u -d "@$end" +%H:%M) ($need min); part 2"
-        anyway=("part 1: $name" "$sweep" "$algo" "$s")
+        anyway=("part 1: $name" "$sweep" "$name" "$algo" "$s")
         break
     done
     for s in 0 1 2 3 4; do
@@ -134,7 +191,7 @@ next() {  # END_EPOCH
             name=${pair##*:}; algo=${pair%:*}
             done_or_running v1-diayn "$name" "$algo" "$s" results/v1-diayn/trials && continue
             say "part 2: starting $name"
-            start v1-diayn "$algo" "$s"
+            start v1-diayn "$name" "$algo" "$s"
         done
     done
     # part 3: the plan's order; "-" is no heuristic set (SAC)
@@ -149,13 +206,13 @@ next() {  # END_EPOCH
         IFS='|' read -r sweep algo hset need name s <<< "$entry"
         [ "$hset" = - ] && hset=
         done_or_running "$sweep" "$name" "$algo" "$s" "results/v1-reuse/${sweep#v1-reuse-}/trials" "$hset" && continue
-        need=$(minutes "$need" "$sweep" "$name")
+        need=$(need_of "$need" "$sweep" "$name")
         if [ $(($(date +%s) + need * 60)) -le "$end" ]; then
             say "part 3: $sweep $name can finish by $(date -u -d "@$end" +%H:%M) ($need min); starting it"
-            start "$sweep" "$algo" "$s" "$hset"
+            start "$sweep" "$name" "$algo" "$s" "$hset"
         fi
         say "part 3: $sweep $name cannot finish by $(date -u -d "@$end" +%H:%M) ($need min)"
-        [ ${#anyway[@]} -eq 0 ] && anyway=("part 3: $sweep $name" "$sweep" "$algo" "$s" "$hset")
+        [ ${#anyway[@]} -eq 0 ] && anyway=("part 3: $sweep $name" "$sweep" "$name" "$algo" "$s" "$hset")
         break
     done
     if [ ${#anyway[@]} -gt 0 ] && [ $(($(date +%s) + (STOP_LEAD + 10) * 60)) -le "$end" ]; then
@@ -167,19 +224,32 @@ next() {  # END_EPOCH
     exit 3
 }
 
-stop_all() {  # END_EPOCH: at STOP_LEAD minutes before it, every running v1 trial of this checkout stops at a checkpoint
-    local end=$1 wait f dir
+stop_all() {  # END_EPOCH: from STOP_LEAD minutes before it to 2 minutes before, every 30 s, ask each v1 trial in
+    # training (its .lock held) that cannot finish by END (its arm's minutes, scaled to the steps it has left) to stop
+    # at its next checkpoint
+    local end=$1 wait f dir sweep name need
     wait=$((end - STOP_LEAD * 60 - $(date +%s)))
     [ "$wait" -gt 0 ] && sleep "$wait"
-    for f in runs/sweeps/v1-*/*/trial.json; do
-        [ "$(status "$f")" = running ] || continue
-        dir=$(dirname "$f")
-        if [ -n "${V1_DRY_RUN:-}" ]; then
-            echo "touch $dir/stop-at-checkpoint"
-        else
-            touch "$dir/stop-at-checkpoint"
-        fi
-        say "$dir: asked to stop at its next checkpoint ($STOP_LEAD min before $(date -u -d "@$end" +%H:%M))"
+    while :; do
+        for f in runs/sweeps/v1-*/*/trial.json; do
+            dir=$(dirname "$f")
+            [ -e "$dir/stop-at-checkpoint" ] && continue
+            [ "$(status "$f")" = running ] && training "$dir" || continue
+            name=$(basename "$dir"); sweep=$(basename "$(dirname "$dir")")
+            need=$(need_of "$(arm_min "$sweep" "$name")" "$sweep" "$name")
+            if [ $(($(date +%s) + need * 60)) -le "$end" ]; then
+                continue   # it can finish: left alone
+            fi
+            if [ -n "${V1_DRY_RUN:-}" ]; then
+                echo "touch $dir/stop-at-checkpoint"
+            else
+                touch "$dir/stop-at-checkpoint"
+            fi
+            say "$dir: asked to stop at its next checkpoint (it needs $need min, and $(date -u -d "@$end" +%H:%M) is nearer)"
+        done
+        [ -n "${V1_DRY_RUN:-}" ] && break
+        [ $(($(date +%s) + 150)) -ge "$end" ] && break
+        sleep "${V1_POLL_S:-30}"
     done
 }
 
@@ -212,6 +282,9 @@ if [ "${1:-}" = --cores ]; then  # a whole session: K cores by the rule, and --s
     case "$2" in ''|*[!0-9]*|0) echo "v1_next.sh: K must be a whole number >= 1, got '$2'" >&2; exit 2 ;; esac
     end=$(epoch "$3") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$3'" >&2; exit 2; }
     say "session: $2 cores until $(date -u -d "@$end" +%H:%M)"
+    for f in runs/sweeps/v1-*/*/stop-at-checkpoint; do   # left by a session that ended before the checkpoint
+        [ -e "$f" ] && ! training "$(dirname "$f")" && rm -f "$f" && say "$f: removed (left by an earlier session)"
+    done
     for ((k = 1; k <= $2; k++)); do
         core "$end" &
         sleep "${V1_STAGGER_S:-15}"   # so the next core sees this one's trial running

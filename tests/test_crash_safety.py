@@ -492,3 +492,26 @@ def test_ebeac_train_stopped_by_its_stop_file_exits_75_and_resumes_to_the_whole_
     )
     assert cli.main(["--resume", part, "--no-progress"]) == 0
     assert _rows(part) == _rows(whole)
+
+
+def test_a_sweep_whose_trial_its_stop_file_stopped_exits_0_and_says_so(tmp_path, capsys, monkeypatch):
+    """``ebeac-sweep`` with the trial run in this process (as its Ray task runs it): stopped by its stop file, it is
+    listed interrupted with the note, not failed, and the sweep exits 0; the same command again finishes it."""
+    from ebeac.interrupt import STOP_FILE
+
+    def in_process(spec, address, dry_run, results, max_trials):
+        for name, cfg in sweep_grid.grid(spec):
+            results[name] = sweep.run_trial(cfg.to_dict(), 1)
+        return results
+
+    monkeypatch.setattr(sweep_cli, "run_sweep", in_process)
+    args = _sweep_args(tmp_path / "s")
+    (tmp_path / "s" / "sac-s0").mkdir(parents=True)
+    (tmp_path / "s" / "sac-s0" / STOP_FILE).touch()
+    capsys.readouterr()
+    assert sweep_main(args) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].split() == ["sac-s0", "interrupted", "(stopped", "at", "its", "checkpoint", "at", "env_steps=60,",
+                              "as", "asked;", "rerun", "to", "go", "on)"]  # fmt: skip
+    assert out[1] == "0 of 1 trials finished; 0 failed"
+    assert sweep_main(args) == 0 and capsys.readouterr().out.splitlines()[-1] == "1 of 1 trials finished; 0 failed"

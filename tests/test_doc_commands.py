@@ -14,8 +14,9 @@ own and are not checked.
 The ``ebeac-train`` and ``ebeac-sweep`` commands are also checked for their values: each is parsed by its program's
 own parser and validated as the program validates it before training (its preset, config, sweep file and grid, env
 id and heuristic set), so a renamed algo, preset, env or heuristic, a sweep file gone, or a value of the wrong type
-fails too. Commands with a placeholder (``{a,b}``, ``<file>``, ``RUN_DIR``, ``$X``), ``--resume`` (its run is not
-in a clone) or ``--help`` are not run as shown and are left out of this check.
+fails too. A choice (``--algo {sac,ebeac}``) is checked as each of its commands. Commands with a slot (``<file>``,
+``RUN_DIR``, ``$X``), ``--resume`` (its run is not in a clone) or ``--help`` are not run as shown and are left out
+of this check.
 """
 
 from __future__ import annotations
@@ -219,7 +220,17 @@ def test_the_reader_finds_the_commands_and_catches_bad_ones(commands):
 
 
 _PLACEHOLDER = re.compile(r"[{}<>$]|\b[A-Z][A-Z_]{2,}\b")
-"""A command that shows a choice (``{sac,ebeac}``), a slot (``<spec.yaml>``, ``RUN_DIR``, ``PORT``) or a variable."""
+"""A command that shows a slot (``<spec.yaml>``, ``RUN_DIR``, ``PORT``) or a variable (a choice is expanded first)."""
+_CHOICE = re.compile(r"\{([\w.:-]+(?:,[\w.:-]+)+)\}")
+
+
+def expand_choices(rest: str) -> list[str]:
+    """``--algo {sac,ebeac} --seed 1`` -> ``["--algo sac --seed 1", "--algo ebeac --seed 1"]`` (every choice)."""
+    match = _CHOICE.search(rest)
+    if match is None:
+        return [rest]
+    return [x for choice in match.group(1).split(",") for x in expand_choices(rest[: match.start()] + choice
+                                                                                  + rest[match.end():])]  # fmt: skip
 
 
 def _parse(parser, words: list[str]):
@@ -254,7 +265,10 @@ def _sweep_pairs(rest: str) -> set[tuple[str, str, str]]:
     from ebeac.run.sweep_cli import build_parser, build_spec
     from ebeac.run.sweep_grid import grid
 
-    trials = grid(build_spec(_parse(build_parser(), shlex.split(rest))))
+    args = _parse(build_parser(), shlex.split(rest))
+    trials = grid(build_spec(args))
+    if args.max_trials is not None and args.max_trials < 1:  # ebeac-sweep's own check, before Ray starts
+        raise ValueError(f"--max-trials must be >= 1, got {args.max_trials}")
     return {(c.env_id, c.effective_heuristics, c.algo) for _, c in trials}
 
 
@@ -267,19 +281,20 @@ def value_problems(found: list[tuple[str, str, str]]) -> tuple[list[str], int]:
     from ebeac.rollout.envs import EnvSpecError, check_env_pair
 
     out, checked, pairs = [], 0, {}
-    for where, program, rest in found:
-        if program not in ("ebeac-train", "ebeac-sweep") or _PLACEHOLDER.search(rest) or "--help" in rest:
-            continue
-        if rest.startswith(":"):
-            continue
-        checked += 1
-        try:
-            new = (_train_pairs if program == "ebeac-train" else _sweep_pairs)(rest)
-        except (ValueError, TypeError, OSError) as exc:
-            out.append(f"{where}: `{program}{rest.rstrip()}`: {exc}")
-            continue
-        for pair in new:
-            pairs.setdefault(pair, f"{where}: `{program}{rest.rstrip()}`")
+    for where, program, shown in found:
+        for rest in expand_choices(shown):
+            if program not in ("ebeac-train", "ebeac-sweep") or _PLACEHOLDER.search(rest) or "--help" in rest:
+                continue
+            if rest.startswith(":"):
+                continue
+            checked += 1
+            try:
+                new = (_train_pairs if program == "ebeac-train" else _sweep_pairs)(rest)
+            except (ValueError, TypeError, OSError) as exc:
+                out.append(f"{where}: `{program}{rest.rstrip()}`: {exc}")
+                continue
+            for pair in new:
+                pairs.setdefault(pair, f"{where}: `{program}{rest.rstrip()}`")
     for (env_id, hset, algo), where in sorted(pairs.items()):
         try:
             check_env_pair(env_id, hset, algo, registry.get(algo).needs_z)
@@ -307,11 +322,12 @@ def test_the_value_check_catches_bad_values(monkeypatch):
         "```bash\nebeac-train --algo sacc\nebeac-train --preset fastest\nebeac-train --total-steps 1e5\n"
         "ebeac-train --algo ebeac --heuristics distanse\nebeac-train --env drake_env/NoSuchTask-v9\n"
         "ebeac-sweep sweeps/no-such.yaml\nebeac-sweep sweeps/paper.yaml --set total_steps=-1\n"
-        "ebeac-sweep --algos sac --seeds 0,x\nebeac-train --algo {sac,ebeac}\nebeac-sweep <spec.yaml>\n"
-        "ebeac-train --resume RUN_DIR\nebeac-train --help\n```\nIt prints `ebeac-train: interrupted`."
+        "ebeac-sweep --algos sac --seeds 0,x\nebeac-train --algo {sac,ebeac} --epsilon 0.1\nebeac-sweep <spec.yaml>\n"
+        "ebeac-train --resume RUN_DIR\nebeac-train --help\nebeac-sweep --algos sac --max-trials 0\n```\n"
+        "It prints `ebeac-train: interrupted`."
     )
     bad, checked = value_problems(made_up)
-    assert checked == 8, made_up
+    assert checked == 11, made_up  # the choice is two commands; the slots, --help and the output line none
     expected = [
         ("line 2", "invalid choice: 'sacc'"),
         ("line 3", "invalid choice: 'fastest'"),
@@ -321,6 +337,8 @@ def test_the_value_check_catches_bad_values(monkeypatch):
         ("line 9", "invalid literal for int()"),
         ("line 5", "distanse"),
         ("line 6", "NoSuchTask-v9"),
+        ("line 10", "epsilon applies to the EBE-AC algos only"),  # --algo sac --epsilon 0.1; ebeac's is fine
+        ("line 14", "--max-trials must be >= 1, got 0"),
     ]
     assert len(bad) == len(expected), "\n".join(bad)
     for where, reason in expected:

@@ -121,6 +121,30 @@ def test_a_stop_file_in_the_last_segment_is_used_up_and_the_run_finishes(fake_he
 
     assert Trainer(cfg, on_update=ask).train()["env_steps"] == 200
     assert not stop_file.exists()
+    rows = lambda: list(csv.DictReader(open(Path(cfg.run_dir) / "metrics.csv")))  # noqa: E731
+    assert Trainer.resume(cfg.run_dir, overrides={"total_steps": 400}).train()["env_steps"] == 400
+    assert [r["env_steps"] for r in rows()] == ["100", "200", "300", "400"]  # the longer run is not stopped
+    stop_file.touch()  # a request while nothing trains: a resume with nothing left to train uses it up
+    assert Trainer.resume(cfg.run_dir).train()["env_steps"] == 400 and not stop_file.exists()
+
+
+def test_a_signal_before_the_stop_files_checkpoint_stops_there_and_uses_the_request_up(fake_heuristics, tiny):
+    """The stop file made at step 110, SIGINT at 120: the signal's stop (mid-segment, 130) comes first, and the file
+    is deleted with it, so the resume is not stopped again at its first checkpoint."""
+    cfg = tiny(algo="sac", total_steps=300)
+    stop_file = Path(cfg.run_dir) / STOP_FILE
+    signal_at_70 = _signal_at_update(70)
+
+    def hook(index, info):
+        if index == 60:
+            stop_file.touch()
+        signal_at_70(index, info)
+
+    with pytest.raises(Interrupted) as caught:
+        Trainer(cfg, on_update=hook).train()
+    assert not caught.value.at_checkpoint and caught.value.exit_status == 130 and caught.value.env_steps == 120
+    assert not stop_file.exists()
+    assert Trainer.resume(cfg.run_dir).train()["env_steps"] == 300
 
 
 @pytest.mark.parametrize("mode", sorted(MODES))

@@ -180,32 +180,66 @@ def test_nothing_left_and_bad_end(tree):
     assert done.returncode == 2 and done.stderr.startswith("usage: bash sweeps/v1_next.sh END")
 
 
-def test_stop_all_asks_every_running_v1_trial_to_stop_at_its_checkpoint(tree):
-    """``--stop-all END``, STOP_LEAD (10) minutes or less before END: a stop file in each running trial of every v1
-    sweep, none in a finished or interrupted one; the dry run only lists them. Earlier it waits."""
-    for folder, name, status in (("v1-main", "sac-s9", "running"), ("v1-main", f"{E}-s8", "finished"),
-                                 ("v1-reuse-pickandplace", "sac-s0", "running"), ("v1-diayn", "diayn-s0",
-                                 "interrupted")):  # fmt: skip
+def _hold_lock(tree: Path, trial: str) -> subprocess.Popen:
+    """A process that holds ``TRIAL/.lock`` open, as a trainer of that trial does."""
+    lock = tree / trial / ".lock"
+    lock.touch()
+    code = "import sys, time; f = open(sys.argv[1]); print('held', flush=True); time.sleep(120)"
+    proc = subprocess.Popen([sys.executable, "-c", code, str(lock)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline() == "held\n"
+    return proc
+
+
+def test_stop_all_asks_each_trial_in_training_that_cannot_finish_to_stop_at_its_checkpoint(tree):
+    """``--stop-all END`` within STOP_LEAD (10) minutes of END: a stop file in each v1 trial in training (its lock
+    held) that cannot finish by END; none in one that can (SAC at 299k of 300k: 1 minute), in one whose trial.json
+    says running but that nobody trains (a trial killed earlier), or in a finished one. The dry run only lists them;
+    the real one polls until 2.5 minutes before END. Earlier than STOP_LEAD before END it waits."""
+    trials = (("v1-main", "sac-s9", "running"), ("v1-main", f"{E}-s8", "finished"), ("v1-main", "sac-s8", "running"),
+              ("v1-reuse-pickandplace", "sac-s0", "running"), ("v1-diayn", "diayn-s0", "running"))  # fmt: skip
+    for folder, name, status in trials:
         _trial(tree, f"runs/sweeps/{folder}", name, status)
-    end = str(int(time.time() + 9 * 60))
-    dry = _next(tree, 0, "--stop-all", end)
-    assert dry.returncode == 0 and sorted(dry.stdout.splitlines()) == [
-        "touch runs/sweeps/v1-main/sac-s9/stop-at-checkpoint",
-        "touch runs/sweeps/v1-reuse-pickandplace/sac-s0/stop-at-checkpoint",
-    ]
-    assert not list(tree.glob("runs/sweeps/*/*/stop-at-checkpoint"))
-    real = subprocess.run(["bash", "sweeps/v1_next.sh", "--stop-all", end], cwd=tree, capture_output=True, text=True,
-                          env={"PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin"}, timeout=60)  # fmt: skip
-    assert real.returncode == 0 and real.stdout == ""
-    assert sorted(str(p.relative_to(tree)) for p in tree.glob("runs/sweeps/*/*/stop-at-checkpoint")) == [
-        "runs/sweeps/v1-main/sac-s9/stop-at-checkpoint",
-        "runs/sweeps/v1-reuse-pickandplace/sac-s0/stop-at-checkpoint",
-    ]
-    assert (tree / "logs" / "chain.log").read_text().count("asked to stop at its next checkpoint") == 2
-    t0 = time.time()  # 10 minutes and 3 seconds before END: it waits those 3 seconds first
-    late = _next(tree, 0, "--stop-all", str(int(t0) + 10 * 60 + 3))
-    assert late.stdout.count("touch ") == 2 and time.time() - t0 >= 2
+    almost = tree / "runs/sweeps/v1-main/sac-s8"
+    (almost / "config.json").write_text(json.dumps({"total_steps": 300000}))
+    (almost / "metrics.csv").write_text("env_steps\n290000\n299000\n")
+    held = [_hold_lock(tree, f"runs/sweeps/{t}") for t in ("v1-main/sac-s9", "v1-main/sac-s8",
+                                                                "v1-reuse-pickandplace/sac-s0")]  # fmt: skip
+    try:
+        end = str(int(time.time() + 160))
+        dry = _next(tree, 0, "--stop-all", end)
+        assert dry.returncode == 0 and sorted(dry.stdout.splitlines()) == [
+            "touch runs/sweeps/v1-main/sac-s9/stop-at-checkpoint",
+            "touch runs/sweeps/v1-reuse-pickandplace/sac-s0/stop-at-checkpoint",
+        ], dry.stdout
+        assert not list(tree.glob("runs/sweeps/*/*/stop-at-checkpoint"))
+        env = {"PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin", "V1_POLL_S": "1"}
+        real = subprocess.run(["bash", "sweeps/v1_next.sh", "--stop-all", end], cwd=tree, capture_output=True,
+                              text=True, env=env, timeout=120)  # fmt: skip
+        assert real.returncode == 0 and real.stdout == ""
+        assert sorted(str(p.relative_to(tree)) for p in tree.glob("runs/sweeps/*/*/stop-at-checkpoint")) == [
+            "runs/sweeps/v1-main/sac-s9/stop-at-checkpoint",
+            "runs/sweeps/v1-reuse-pickandplace/sac-s0/stop-at-checkpoint",
+        ]
+        assert (tree / "logs" / "chain.log").read_text().count("asked to stop at its next checkpoint") == 2  # once
+        t0 = time.time()  # 10 minutes and 3 seconds before END: it waits those 3 seconds first
+        for f in tree.glob("runs/sweeps/*/*/stop-at-checkpoint"):
+            f.unlink()
+        late = _next(tree, 0, "--stop-all", str(int(t0) + 10 * 60 + 3))
+        assert late.stdout.count("touch ") == 2 and time.time() - t0 >= 2
+    finally:
+        for proc in held:
+            proc.kill()
+            proc.wait()
     assert _next(tree, 0, "--stop-all").returncode == 2
+
+
+def test_nothing_starts_within_stop_lead_of_the_end(tree):
+    """Within STOP_LEAD minutes of END no trial starts, not even one that could finish by END (SAC s0, with
+    V1_SAC_MIN=1), so --stop-all has nothing new to stop."""
+    done = subprocess.run(["bash", "sweeps/v1_next.sh", str(int(time.time() + 9 * 60))], cwd=tree, capture_output=True,
+                          text=True, env={"PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin", "V1_DRY_RUN": "1",
+                                          "V1_SAC_MIN": "1"}, timeout=60)  # fmt: skip
+    assert done.returncode == 3 and done.stdout == "nothing\n" and "no trial starts" in done.stderr
 
 
 def test_minutes_are_scaled_to_the_steps_a_partly_run_trial_has_left(tree):
@@ -218,6 +252,10 @@ def test_minutes_are_scaled_to_the_steps_a_partly_run_trial_has_left(tree):
     (d / "metrics.csv").write_text("env_steps,episodes\n10000,100\n150000,1500\n")
     done = _next(tree, 60)
     assert done.stdout == _cmd("ebeac:0.1 0") and f"{E}-s0 can finish by" in done.stderr and "(55 min)" in done.stderr
+    (d / "config.json").write_text(json.dumps({"total_steps": None}))  # unreadable: the whole 110 minutes
+    done = _next(tree, 60)
+    assert done.stdout == _cmd("diayn 0", "v1-diayn") and f"{E}-s0 cannot finish by" in done.stderr
+    assert "(110 min)" in done.stderr
 
 
 def test_cores_runs_a_session_one_trial_after_another_and_stops_them_at_the_end(tree):
@@ -231,13 +269,21 @@ def test_cores_runs_a_session_one_trial_after_another_and_stops_them_at_the_end(
         'mkdir -p runs/sweeps/$sweep/$n && echo \'{"status": "finished"}\' > runs/sweeps/$sweep/$n/trial.json\n'
     )
     fake.chmod(0o755)
-    _trial(tree, "runs/sweeps/v1-reuse-pickandplace", "sac-s0", "running")  # as a trial of an earlier start would be
+    _trial(tree, "runs/sweeps/v1-reuse-pickandplace", "sac-s0", "running")  # in training, started earlier
+    _trial(tree, "runs/sweeps/v1-main-crossq", "crossq-s3", "interrupted")  # its stop file left by an earlier session
+    (tree / "runs/sweeps/v1-main-crossq/crossq-s3/stop-at-checkpoint").touch()
+    held = _hold_lock(tree, "runs/sweeps/v1-reuse-pickandplace/sac-s0")
     env = {"PATH": f"{fake.parent}:{Path(sys.executable).parent}:/usr/bin:/bin", "V1_SAC_MIN": "1",
            "V1_STAGGER_S": "5", "V1_PAUSE_S": "1"}  # fmt: skip
     t0 = time.time()
-    end = str(int(t0) + 10 * 60 + 30)
-    done = subprocess.run(["bash", "sweeps/v1_next.sh", "--cores", "2", end], cwd=tree, capture_output=True,
-                          text=True, env=env, timeout=120)  # fmt: skip
+    end = str(int(t0) + 3 * 60 + 30)  # STOP_LEAD 3: the cores have 30 s, then --stop-all polls for 30 s
+    fast = {"V1_POLL_S": "1", "V1_STOP_LEAD_MIN": "3"}
+    try:
+        done = subprocess.run(["bash", "sweeps/v1_next.sh", "--cores", "2", end], cwd=tree, capture_output=True,
+                              text=True, env=env | fast, timeout=150)  # fmt: skip
+    finally:
+        held.kill()
+        held.wait()
     assert done.returncode == 0, done.stderr
     calls = (tree / "calls.txt").read_text().splitlines()
     assert calls[:2] == [
@@ -246,9 +292,10 @@ def test_cores_runs_a_session_one_trial_after_another_and_stops_them_at_the_end(
     ], calls
     assert len(calls) == len(set(calls)) >= 3, calls  # one trial after another, none started twice
     assert (tree / "runs/sweeps/v1-reuse-pickandplace/sac-s0/stop-at-checkpoint").exists()
+    assert not (tree / "runs/sweeps/v1-main-crossq/crossq-s3/stop-at-checkpoint").exists()
     log = (tree / "logs" / "chain.log").read_text()
     assert "session: 2 cores until" in log and "asked to stop at its next checkpoint" in log
-    assert time.time() - t0 < 30 + 3 + 60  # nothing started after END - 10 min outlives its 3 s
+    assert time.time() - t0 < 30 + 30 + 60  # nothing started after END - 3 min outlives its 3 s
     for bad, why in (("x", "K must be a whole number >= 1, got 'x'"), ("0", "K must be a whole number >= 1, got '0'")):
         out = subprocess.run(["bash", "sweeps/v1_next.sh", "--cores", bad, end], cwd=tree, capture_output=True,
                              text=True, env=env, timeout=60)  # fmt: skip

@@ -203,10 +203,14 @@ class Trainer:
                     self._save()
                     row = parse_row(self.log.rows[-1]) if self.log.rows else {}
                 row = self._loop() or row
+        except Interrupted:  # stopped at a checkpoint, by a signal or the stop file: a stop file's request is used up
+            (self.run_dir / STOP_FILE).unlink(missing_ok=True)
+            raise
         finally:
             if self.log is not None:
                 self.log.close()
             self.close()
+        (self.run_dir / STOP_FILE).unlink(missing_ok=True)  # finished: nothing is left for it to stop
         return row
 
     def _loop(self) -> dict[str, float]:

@@ -33,7 +33,7 @@ from ebeac.algos.learner import make_learner
 from ebeac.config import TrainConfig
 from ebeac.errors import CheckpointError, UserInputError
 from ebeac.eval.policy import Policy
-from ebeac.interrupt import STOP_FILE, Interrupted, StopRequest
+from ebeac.interrupt import STOP_FILE, Interrupted, StopRequest, take_stop_file
 from ebeac.rollout.behaviour import Behaviour
 from ebeac.rollout.buffer import ReplayBuffer
 from ebeac.rollout.collectors import CollectorPool
@@ -203,14 +203,11 @@ class Trainer:
                     self._save()
                     row = parse_row(self.log.rows[-1]) if self.log.rows else {}
                 row = self._loop() or row
-        except Interrupted:  # stopped at a checkpoint, by a signal or the stop file: a stop file's request is used up
-            (self.run_dir / STOP_FILE).unlink(missing_ok=True)
-            raise
         finally:
             if self.log is not None:
                 self.log.close()
             self.close()
-        (self.run_dir / STOP_FILE).unlink(missing_ok=True)  # finished: nothing is left for it to stop
+            (self.run_dir / STOP_FILE).unlink(missing_ok=True)  # stopped or finished: a stop request is used up
         return row
 
     def _loop(self) -> dict[str, float]:
@@ -240,27 +237,13 @@ class Trainer:
             row["wall_s"] = c["wall_s"]
             self.log.write_row(row)
             self._save()
-            log.info(
-                "env_steps=%d headline success=%.2f return=%.2f",
-                c["env_steps"],
-                row.get("eval_headline_success", np.nan),
-                row.get("eval_headline_return", np.nan),
-            )
+            success, ret = row.get("eval_headline_success", np.nan), row.get("eval_headline_return", np.nan)
+            log.info("env_steps=%d headline success=%.2f return=%.2f", c["env_steps"], success, ret)
             if self.stop.requested and c["env_steps"] < cfg.total_steps:  # it came during the evaluation
                 raise Interrupted(self.stop.signum or 2, c["env_steps"], self.run_dir)
-            if self._stop_file_taken() and c["env_steps"] < cfg.total_steps:  # at the last one it just finishes
+            if take_stop_file(self.run_dir, c["env_steps"]) and c["env_steps"] < cfg.total_steps:  # (last: finish)
                 raise Interrupted(0, c["env_steps"], self.run_dir, at_checkpoint=True)
         return row
-
-    def _stop_file_taken(self) -> bool:
-        """Whether ``RUN_DIR/stop-at-checkpoint`` (:data:`~ebeac.interrupt.STOP_FILE`) asks to stop here, after the
-        checkpoint just written; the file is deleted (at the last checkpoint too), so a resume goes on."""
-        path = self.run_dir / STOP_FILE
-        if not path.exists():
-            return False
-        path.unlink(missing_ok=True)
-        log.warning("%s: stopping at this checkpoint (env_steps=%d), as asked", path, self.counters["env_steps"])
-        return True
 
     def _segment_seed_words(self) -> list[int]:
         """(seed, segment), and the env step too where the segment resumes after an interrupt: its episodes start

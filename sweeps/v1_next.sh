@@ -26,7 +26,7 @@
 # (a guess between the two: 110). V1_SAC_MIN, V1_EBEAC_MIN and V1_CROSSQ_MIN override them. Part 3 from its
 # learnability runs (RESULTS.md, the same section: Pick-and-Place-v4 at 300k about 75 and 100, OffCentreLift at 200k
 # about 65 and 90) with a margin: V1_PP_SAC_MIN 85, V1_PP_EBEAC_MIN 115, V1_OC_SAC_MIN 75, V1_OC_EBEAC_MIN 100 (both
-# of its EBE-AC arms). V1_STOP_LEAD_MIN: STOP_LEAD, 10.
+# of its EBE-AC arms). V1_STOP_LEAD_MIN: STOP_LEAD, 10 (V1_STOP_LEAD_S sets it in seconds, for tests).
 set -uo pipefail
 self=$(realpath "$0")
 cd "$(dirname "$self")/.."
@@ -38,6 +38,7 @@ PP_EBEAC_MIN=${V1_PP_EBEAC_MIN:-115}
 OC_SAC_MIN=${V1_OC_SAC_MIN:-75}
 OC_EBEAC_MIN=${V1_OC_EBEAC_MIN:-100}
 STOP_LEAD=${V1_STOP_LEAD_MIN:-10}
+LEAD_S=${V1_STOP_LEAD_S:-$((STOP_LEAD * 60))}
 DEFAULT_SET=distance,alignment,grasp
 command -v python3 > /dev/null || { echo "v1_next.sh: needs python3 on PATH" >&2; exit 2; }
 mkdir -p logs
@@ -162,7 +163,7 @@ start() {  # SWEEP NAME ALGO SEED [HEURISTIC_SET]
 
 next() {  # END_EPOCH
     local end=$1 s pair name rest need algo sweep anyway=()
-    if [ $(($(date +%s) + STOP_LEAD * 60)) -ge "$end" ]; then  # --stop-all's time: nothing starts
+    if [ $(($(date +%s) + LEAD_S)) -ge "$end" ]; then  # --stop-all's time: nothing starts
         say "less than $STOP_LEAD min before $(date -u -d "@$end" +%H:%M): no trial starts"
         [ -n "${V1_DRY_RUN:-}" ] && echo "nothing"
         exit 3
@@ -215,7 +216,7 @@ next() {  # END_EPOCH
         [ ${#anyway[@]} -eq 0 ] && anyway=("part 3: $sweep $name" "$sweep" "$name" "$algo" "$s" "$hset")
         break
     done
-    if [ ${#anyway[@]} -gt 0 ] && [ $(($(date +%s) + (STOP_LEAD + 10) * 60)) -le "$end" ]; then
+    if [ ${#anyway[@]} -gt 0 ] && [ $(($(date +%s) + LEAD_S + 600)) -le "$end" ]; then
         say "${anyway[0]} starts though it cannot finish: --stop-all stops it at a checkpoint $STOP_LEAD min before $(date -u -d "@$end" +%H:%M), and it goes on exactly next session"
         start "${anyway[@]:1}"
     fi
@@ -228,7 +229,7 @@ stop_all() {  # END_EPOCH: from STOP_LEAD minutes before it to 2 minutes before,
     # training (its .lock held) that cannot finish by END (its arm's minutes, scaled to the steps it has left) to stop
     # at its next checkpoint
     local end=$1 wait f dir sweep name need
-    wait=$((end - STOP_LEAD * 60 - $(date +%s)))
+    wait=$((end - LEAD_S - $(date +%s)))
     [ "$wait" -gt 0 ] && sleep "$wait"
     while :; do
         for f in runs/sweeps/v1-*/*/trial.json; do
@@ -256,7 +257,7 @@ stop_all() {  # END_EPOCH: from STOP_LEAD minutes before it to 2 minutes before,
 core() {  # END_EPOCH: one trial after another on this core, by the rule, until STOP_LEAD minutes before END
     local end=$1 rc
     for _ in 1 2 3 4 5 6 7 8; do
-        [ $(($(date +%s) + STOP_LEAD * 60)) -ge "$end" ] && break
+        [ $(($(date +%s) + LEAD_S)) -ge "$end" ] && break
         bash "$self" "$end"
         rc=$?
         [ $rc -eq 0 ] || { say "v1_next.sh $end exited $rc; this core gets nothing more"; break; }
@@ -270,7 +271,7 @@ if [ "${1:-}" = --core ]; then
     end=$(epoch "$3") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$3'" >&2; exit 2; }
     [ -f "$dir/trial.json" ] || { echo "v1_next.sh: no trial at $dir (no trial.json)" >&2; exit 2; }
     # until it ends (finished, failed or interrupted: the core is free either way) or --stop-all's time has come
-    while [ "$(status "$dir/trial.json")" = running ] && [ $(($(date +%s) + STOP_LEAD * 60)) -lt "$end" ]; do
+    while [ "$(status "$dir/trial.json")" = running ] && [ $(($(date +%s) + LEAD_S)) -lt "$end" ]; do
         sleep 30
     done
     say "$dir: $(status "$dir/trial.json")"

@@ -276,8 +276,8 @@ def test_cores_runs_a_session_one_trial_after_another_and_stops_them_at_the_end(
     env = {"PATH": f"{fake.parent}:{Path(sys.executable).parent}:/usr/bin:/bin", "V1_SAC_MIN": "1",
            "V1_STAGGER_S": "5", "V1_PAUSE_S": "1"}  # fmt: skip
     t0 = time.time()
-    end = str(int(t0) + 3 * 60 + 30)  # STOP_LEAD 3: the cores have 30 s, then --stop-all polls for 30 s
-    fast = {"V1_POLL_S": "1", "V1_STOP_LEAD_MIN": "3"}
+    end = str(int(t0) + 100)  # STOP_LEAD 80 s: the cores have 20 s, then --stop-all looks once (END - 150 s is past)
+    fast = {"V1_POLL_S": "1", "V1_STOP_LEAD_S": "80"}
     try:
         done = subprocess.run(["bash", "sweeps/v1_next.sh", "--cores", "2", end], cwd=tree, capture_output=True,
                               text=True, env=env | fast, timeout=150)  # fmt: skip
@@ -295,7 +295,7 @@ def test_cores_runs_a_session_one_trial_after_another_and_stops_them_at_the_end(
     assert not (tree / "runs/sweeps/v1-main-crossq/crossq-s3/stop-at-checkpoint").exists()
     log = (tree / "logs" / "chain.log").read_text()
     assert "session: 2 cores until" in log and "asked to stop at its next checkpoint" in log
-    assert time.time() - t0 < 30 + 30 + 60  # nothing started after END - 3 min outlives its 3 s
+    assert time.time() - t0 < 20 + 40  # nothing started after END - 80 s outlives its 3 s
     for bad, why in (("x", "K must be a whole number >= 1, got 'x'"), ("0", "K must be a whole number >= 1, got '0'")):
         out = subprocess.run(["bash", "sweeps/v1_next.sh", "--cores", bad, end], cwd=tree, capture_output=True,
                              text=True, env=env, timeout=60)  # fmt: skip

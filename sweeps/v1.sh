@@ -9,6 +9,8 @@
 #   bash sweeps/v1.sh save   # before the session ends: copy every trial's metrics, finished or not, into the
 #                            # committed folders (results/v1-*/.../trials) to commit; analyses nothing
 #   bash sweeps/v1.sh status # each sweep's trials: finished (here or committed), partial, new; runs nothing
+# A session now starts with `nohup bash sweeps/v1_next.sh --cores 2 END &` instead of `run 2`: the plans' rule, with
+# its time checks, on both cores, and every trial that cannot finish stopped at a checkpoint before END (its header).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sweeps=(v1-main v1-main-crossq v1-diayn v1-reuse-pickandplace v1-reuse-offcentre)

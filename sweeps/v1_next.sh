@@ -138,6 +138,7 @@ arm_min() {  # SWEEP NAME: the minutes the rule takes that trial's arm to need
         v1-reuse-pickandplace:*) echo "$PP_EBEAC_MIN" ;;
         v1-reuse-offcentre:sac-*) echo "$OC_SAC_MIN" ;;
         v1-reuse-offcentre:*) echo "$OC_EBEAC_MIN" ;;
+        v1-diayn:*) echo 50 ;;   # part 2 (100k): DIAYN 25-35 min, EBE-AC(0.2)+DIAYN about 45 (RESULTS.md)
         *) echo "$EBEAC_MIN" ;;
     esac
 }
@@ -225,10 +226,10 @@ next() {  # END_EPOCH
     exit 3
 }
 
-stop_all() {  # END_EPOCH: from STOP_LEAD minutes before it to 2 minutes before, every 30 s, ask each v1 trial in
-    # training (its .lock held) that cannot finish by END (its arm's minutes, scaled to the steps it has left) to stop
-    # at its next checkpoint
-    local end=$1 wait f dir sweep name need
+stop_all() {  # END_EPOCH: from STOP_LEAD minutes before it to 2.5 minutes before, every 30 s, ask each v1 trial in
+    # training (its .lock held) that cannot finish by END (its arm's minutes, scaled to the steps it had left at its
+    # last checkpoint, less the time since that checkpoint) to stop at its next checkpoint
+    local end=$1 wait f dir sweep name need since
     wait=$((end - LEAD_S - $(date +%s)))
     [ "$wait" -gt 0 ] && sleep "$wait"
     while :; do
@@ -238,7 +239,9 @@ stop_all() {  # END_EPOCH: from STOP_LEAD minutes before it to 2 minutes before,
             [ "$(status "$f")" = running ] && training "$dir" || continue
             name=$(basename "$dir"); sweep=$(basename "$(dirname "$dir")")
             need=$(need_of "$(arm_min "$sweep" "$name")" "$sweep" "$name")
-            if [ $(($(date +%s) + need * 60)) -le "$end" ]; then
+            since=0   # seconds it has trained since its last metrics row (written at each checkpoint)
+            [ -f "$dir/metrics.csv" ] && since=$(($(date +%s) - $(stat -c %Y "$dir/metrics.csv")))
+            if [ $(($(date +%s) + need * 60 - since)) -le "$end" ]; then
                 continue   # it can finish: left alone
             fi
             if [ -n "${V1_DRY_RUN:-}" ]; then
@@ -280,13 +283,14 @@ if [ "${1:-}" = --core ]; then
 fi
 if [ "${1:-}" = --cores ]; then  # a whole session: K cores by the rule, and --stop-all
     [ $# -eq 3 ] || { echo "usage: bash sweeps/v1_next.sh --cores K END" >&2; exit 2; }
-    case "$2" in ''|*[!0-9]*|0) echo "v1_next.sh: K must be a whole number >= 1, got '$2'" >&2; exit 2 ;; esac
+    case "$2" in ''|*[!0-9]*) k=0 ;; *) k=$((10#$2)) ;; esac
+    [ "$k" -ge 1 ] || { echo "v1_next.sh: K must be a whole number >= 1, got '$2'" >&2; exit 2; }
     end=$(epoch "$3") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$3'" >&2; exit 2; }
-    say "session: $2 cores until $(date -u -d "@$end" +%H:%M)"
+    say "session: $k cores until $(date -u -d "@$end" +%H:%M)"
     for f in runs/sweeps/v1-*/*/stop-at-checkpoint; do   # left by a session that ended before the checkpoint
         [ -e "$f" ] && ! training "$(dirname "$f")" && rm -f "$f" && say "$f: removed (left by an earlier session)"
     done
-    for ((k = 1; k <= $2; k++)); do
+    for ((i = 1; i <= k; i++)); do
         core "$end" &
         sleep "${V1_STAGGER_S:-15}"   # so the next core sees this one's trial running
     done

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -194,7 +195,8 @@ def test_stop_all_asks_each_trial_in_training_that_cannot_finish_to_stop_at_its_
     """``--stop-all END`` within STOP_LEAD (10) minutes of END: a stop file in each v1 trial in training (its lock
     held) that cannot finish by END; none in one that can (SAC at 299k of 300k: 1 minute), in one whose trial.json
     says running but that nobody trains (a trial killed earlier), or in a finished one. The dry run only lists them;
-    the real one polls until 2.5 minutes before END. Earlier than STOP_LEAD before END it waits."""
+    the real one polls until 2.5 minutes before END. A trial's minutes are less the time since its last checkpoint.
+    Earlier than STOP_LEAD before END it waits."""
     trials = (("v1-main", "sac-s9", "running"), ("v1-main", f"{E}-s8", "finished"), ("v1-main", "sac-s8", "running"),
               ("v1-reuse-pickandplace", "sac-s0", "running"), ("v1-diayn", "diayn-s0", "running"))  # fmt: skip
     for folder, name, status in trials:
@@ -202,7 +204,13 @@ def test_stop_all_asks_each_trial_in_training_that_cannot_finish_to_stop_at_its_
     almost = tree / "runs/sweeps/v1-main/sac-s8"
     (almost / "config.json").write_text(json.dumps({"total_steps": 300000}))
     (almost / "metrics.csv").write_text("env_steps\n290000\n299000\n")
-    held = [_hold_lock(tree, f"runs/sweeps/{t}") for t in ("v1-main/sac-s9", "v1-main/sac-s8",
+    # SAC s7's last checkpoint, 250k, was 12 minutes ago: 13 minutes scaled, less those 12, so it can finish
+    _trial(tree, "runs/sweeps/v1-main", "sac-s7", "running")
+    on_pace = tree / "runs/sweeps/v1-main/sac-s7"
+    (on_pace / "config.json").write_text(json.dumps({"total_steps": 300000}))
+    (on_pace / "metrics.csv").write_text("env_steps\n250000\n")
+    os.utime(on_pace / "metrics.csv", (time.time() - 720, time.time() - 720))
+    held = [_hold_lock(tree, f"runs/sweeps/{t}") for t in ("v1-main/sac-s9", "v1-main/sac-s8", "v1-main/sac-s7",
                                                                 "v1-reuse-pickandplace/sac-s0")]  # fmt: skip
     try:
         end = str(int(time.time() + 160))
@@ -296,7 +304,8 @@ def test_cores_runs_a_session_one_trial_after_another_and_stops_them_at_the_end(
     log = (tree / "logs" / "chain.log").read_text()
     assert "session: 2 cores until" in log and "asked to stop at its next checkpoint" in log
     assert time.time() - t0 < 20 + 40  # nothing started after END - 80 s outlives its 3 s
-    for bad, why in (("x", "K must be a whole number >= 1, got 'x'"), ("0", "K must be a whole number >= 1, got '0'")):
+    for bad in ("x", "0", "00", "-1"):
+        why = f"K must be a whole number >= 1, got '{bad}'"
         out = subprocess.run(["bash", "sweeps/v1_next.sh", "--cores", bad, end], cwd=tree, capture_output=True,
                              text=True, env=env, timeout=60)  # fmt: skip
         assert out.returncode == 2 and out.stderr.strip() == f"v1_next.sh: {why}"

@@ -58,15 +58,13 @@ class Interrupted(Exception):
         return STOPPED_AT_CHECKPOINT if self.at_checkpoint else 128 + self.signum
 
 
-def take_stop_file(run_dir: Path | str, env_steps: int) -> bool:
+def stop_file_asks(run_dir: Path | str, env_steps: int) -> bool:
     """Whether ``RUN_DIR/stop-at-checkpoint`` (:data:`STOP_FILE`) asks to stop at the checkpoint just written at
-    ``env_steps``; the file is deleted (the request is used up), so a resume goes on."""
+    ``env_steps`` (the trainer deletes the file when it stops or finishes: the request is used up)."""
     path = Path(run_dir) / STOP_FILE
-    if not path.exists():
-        return False
-    path.unlink(missing_ok=True)
-    log.warning("%s: stopping at this checkpoint (env_steps=%d), as asked", path, env_steps)
-    return True
+    if asks := path.exists():
+        log.warning("%s: stopping at this checkpoint (env_steps=%d), as asked", path, env_steps)
+    return asks
 
 
 class StopNow(KeyboardInterrupt):

@@ -33,7 +33,7 @@ from ebeac.algos.learner import make_learner
 from ebeac.config import TrainConfig
 from ebeac.errors import CheckpointError, UserInputError
 from ebeac.eval.policy import Policy
-from ebeac.interrupt import STOP_FILE, Interrupted, StopRequest, take_stop_file
+from ebeac.interrupt import STOP_FILE, Interrupted, StopRequest, stop_file_asks
 from ebeac.rollout.behaviour import Behaviour
 from ebeac.rollout.buffer import ReplayBuffer
 from ebeac.rollout.collectors import CollectorPool
@@ -241,7 +241,7 @@ class Trainer:
             log.info("env_steps=%d headline success=%.2f return=%.2f", c["env_steps"], success, ret)
             if self.stop.requested and c["env_steps"] < cfg.total_steps:  # it came during the evaluation
                 raise Interrupted(self.stop.signum or 2, c["env_steps"], self.run_dir)
-            if take_stop_file(self.run_dir, c["env_steps"]) and c["env_steps"] < cfg.total_steps:  # (last: finish)
+            if c["env_steps"] < cfg.total_steps and stop_file_asks(self.run_dir, c["env_steps"]):
                 raise Interrupted(0, c["env_steps"], self.run_dir, at_checkpoint=True)
         return row
 

@@ -468,7 +468,14 @@ def test_a_sweep_trial_stopped_by_its_stop_file_is_interrupted_and_goes_on_exact
     assert record["note"] == "(stopped at its checkpoint at env_steps=60, as asked; rerun to go on)"
     assert json.loads((run_dir / "trial.json").read_text())["status"] == "interrupted"
     assert not (run_dir / STOP_FILE).exists() and [r["env_steps"] for r in _rows(str(run_dir))] == ["60"]
-    assert sweep.run_trial(trial[1].to_dict(), 1)["status"] == "finished"
+    last_wall = lambda: float(read_metrics(str(run_dir / "metrics.csv"))[-1]["wall_s"])  # noqa: E731
+    assert record["train_wall_s"] == pytest.approx(last_wall(), rel=1e-6) and record["train_wall_s"] > 0
+    again = sweep.run_trial(trial[1].to_dict(), 1)
+    assert again["status"] == "finished"
+    # trial.json's training time is the sum over both runs (metrics.csv's last wall_s); its wall_s, the rerun's alone
+    assert again["train_wall_s"] == pytest.approx(last_wall(), rel=1e-6)
+    assert again["train_wall_s"] > record["train_wall_s"]
+    assert again["train_wall_s"] == again["final"]["wall_s"]
 
     (straight,) = sweep_grid.grid(sweep_cli.build_spec(_parse([*args[:5], str(tmp_path / "t"), *args[6:]])))
     assert sweep.run_trial(straight[1].to_dict(), 1)["status"] == "finished"

@@ -68,10 +68,10 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
         lock = RunDirLock(run_dir)  # held from the first look at the trial's files to the end of its training
     except RunDirInUse as exc:  # another sweep or run is training it: leave its files alone
         return {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "wall_s": 0.0}
+    trainer = None
     try:
         try:
             files.write_json(run_dir / STATUS_FILE, {"status": "running"})  # killed on the way: not "finished"
-            trainer = None
             if (run_dir / "checkpoints" / checkpoint.STATE_FILE).is_file():
                 # An interrupted trial, or one that failed (often the machine's fault: a dead worker or raylet): go
                 # on from its last checkpoint, which gives exactly the uninterrupted run's result. A machine error
@@ -101,7 +101,9 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
                 record["note"] = f"(stopped at its checkpoint at env_steps={exc.env_steps}, as asked; rerun to go on)"
         except Exception as exc:  # a failed trial is reported; the sweep goes on
             record = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
-        record["wall_s"] = time.time() - t0
+        record["wall_s"] = time.time() - t0  # this run's wall clock
+        if trainer is not None:  # its training time summed over every run of the trial, to its last checkpoint
+            record["train_wall_s"] = float(trainer.counters["wall_s"])
         run_dir.mkdir(parents=True, exist_ok=True)
         files.write_json(run_dir / STATUS_FILE, record)
     finally:

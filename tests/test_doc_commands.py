@@ -262,13 +262,12 @@ def _train_pairs(rest: str) -> set[tuple[str, str, str]]:
 def _sweep_pairs(rest: str) -> set[tuple[str, str, str]]:
     """The same for ``ebeac-sweep REST``: its flags, its sweep file and every trial of its grid, validated as
     ``ebeac-sweep`` does before Ray starts (not the run folders already there, which a fresh clone lacks)."""
-    from ebeac.run.sweep_cli import build_parser, build_spec
+    from ebeac.run.sweep_cli import build_parser, build_spec, check_max_trials
     from ebeac.run.sweep_grid import grid
 
     args = _parse(build_parser(), shlex.split(rest))
     trials = grid(build_spec(args))
-    if args.max_trials is not None and args.max_trials < 1:  # ebeac-sweep's own check, before Ray starts
-        raise ValueError(f"--max-trials must be >= 1, got {args.max_trials}")
+    check_max_trials(args.max_trials)  # ebeac-sweep's own check, before Ray starts
     return {(c.env_id, c.effective_heuristics, c.algo) for _, c in trials}
 
 

@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from pydrake.multibody.tree import JacobianWrtVariable
 
 import drake_env  # noqa: F401  (registers the envs)
 import heuristics
@@ -257,6 +258,8 @@ def test_com_matches_drake(kin, expert_steps):
 # ----------------------------------------------------------------------------------------- reachability
 def test_reachability(kin, env, expert_steps):
     hs = HeuristicSet.parse("reachability", kin)
+    scene = env.unwrapped.scene
+    world, cols = scene.plant.world_frame(), [j.velocity_start() for j in scene.arm_joint_indices]
     for obs, _, _ in expert_steps[::5]:
         s = Scratch().load(kin, obs)
         for name in ("pregrasp", "grasp", "target"):
@@ -265,8 +268,14 @@ def test_reachability(kin, env, expert_steps):
             assert np.linalg.norm(env.unwrapped.tcp_pose(res.q).translation() - p_des) < 1e-3  # Drake's FK
         z = hs(obs)
         assert tuple(z[:2]) == (1.0, 1.0)
-        assert z[2] == pytest.approx(kin.joint_limit_margin(obs[L["joint_pos"]].astype(float)), abs=1e-6)
-        assert z[3] > 0
+        # independently of heuristics/kinematics.py: the limits and the Jacobian from Drake's plant
+        q = obs[L["joint_pos"]].astype(float)[:6]
+        margin = min(np.min(q - scene.robot_q_lower[:6]), np.min(scene.robot_q_upper[:6] - q))
+        assert z[2] == pytest.approx(margin, abs=1e-6)
+        scene.plant.SetPositions(scene.ik_context, scene.robot, np.r_[q, 0.0, 0.0])
+        J = scene.plant.CalcJacobianSpatialVelocity(scene.ik_context, JacobianWrtVariable.kV, scene.tcp_frame,
+                                                    np.zeros(3), world, world)[:, cols]  # fmt: skip
+        assert z[3] == pytest.approx(abs(np.linalg.det(J)), rel=1e-6) and z[3] > 0
     base = expert_steps[0][0]
     far = _obs(base, target=[1.0, 0.0, 0.2])
     assert tuple(hs(far)[:2]) == (1.0, 0.0)

@@ -61,13 +61,28 @@ def task(request):
     env.close()
 
 
+# The object each task is about and the point it should reach, written here from the tasks' descriptions (not read
+# from their bindings): (object, goal observation, goal offset z in m). A place goal is the 4 cm cube's centre resting
+# on the table at the goal marker, whose centre is 1 mm up (0.02 - 0.001); a stack goal is A's centre on top of B's
+# (their two half-heights).
+EXPECTED_VIEW = {
+    "drake_env/PickAndLift-v1": ("cube", "target_pos", 0.0),
+    "drake_env/OffCentreLift-v1": ("box", "target_pos", 0.0),
+    "drake_env/Stack-v1": ("A", "B_pos", 0.045),
+    **{f"drake_env/PickAndPlace-v{k}": ("cube", "goal_pos", 0.019) for k in (1, 2, 3, 4)},
+}
+
+
 def test_view_names_the_active_object_and_goal(task):
     env_id, env, _ = task
     view = env.heuristic_set.view
-    assert view.dim == env.observation_space["state"].shape[0] and view.obj_com is not None
-    if env_id == "drake_env/Stack-v1":
-        layout = env.unwrapped.observation_layout
-        assert view.obj_pos == layout["A_pos"] and view.goal == layout["B_pos"] and view.goal_offset[2] == 0.045
+    layout = env.unwrapped.observation_layout
+    assert env_id in EXPECTED_VIEW, f"{env_id}: add its object and goal to EXPECTED_VIEW"
+    obj, goal, offset_z = EXPECTED_VIEW[env_id]
+    assert view.dim == env.observation_space["state"].shape[0]
+    assert view.obj_pos == layout[f"{obj}_pos"] and view.obj_com == layout[f"{obj}_com"]
+    assert view.goal == layout[goal]
+    assert view.goal_offset[:2] == (0.0, 0.0) and view.goal_offset[2] == pytest.approx(offset_z)
 
 
 def test_tcp_pose_and_jacobian_match_drake(task):

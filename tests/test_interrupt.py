@@ -129,7 +129,7 @@ def test_a_stop_file_in_the_last_segment_is_used_up_and_the_run_finishes(fake_he
 
 
 def test_a_signal_before_the_stop_files_checkpoint_stops_there_and_uses_the_request_up(fake_heuristics, tiny):
-    """The stop file made at step 110, SIGINT at 120: the signal's stop (mid-segment, 130) comes first, and the file
+    """The stop file made at step 110, SIGINT at 120: the signal's stop (mid-segment, at 120) comes first, and the file
     is deleted with it, so the resume is not stopped again at its first checkpoint."""
     cfg = tiny(algo="sac", total_steps=300)
     stop_file = Path(cfg.run_dir) / STOP_FILE

@@ -78,11 +78,18 @@ def test_tcp_jacobian_matches_drake(kin, env):
         assert_allclose(J_local[3:], R_WT.T @ J_pin[3:], atol=1e-12)
 
 
-def test_manipulability(kin):
+def test_manipulability(kin, env):
+    """Against Drake's Jacobian: the 6x6 one's |det|, and the product of the translational rows' singular values."""
+    s = env.unwrapped.scene
+    plant, ctx, world = s.plant, s.ik_context, s.plant.world_frame()
+    cols = [j.velocity_start() for j in s.arm_joint_indices]
     for q in random_configurations(kin, 10, seed=5):
-        J = kin.tcp_jacobian(q, reference=pin.LOCAL_WORLD_ALIGNED)
-        assert kin.manipulability(q) == pytest.approx(abs(np.linalg.det(J)), rel=1e-9, abs=1e-15)
-        assert kin.manipulability(q, rows="linear") == pytest.approx(np.sqrt(np.linalg.det(J[:3] @ J[:3].T)))
+        plant.SetPositions(ctx, s.robot, np.r_[q, 0.0, 0.0])
+        J = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, s.tcp_frame, np.zeros(3), world, world)
+        J = J[:, cols]  # angular rows first: the order changes no |det| and no singular value
+        assert kin.manipulability(q) == pytest.approx(abs(np.linalg.det(J)), rel=1e-7, abs=1e-12)
+        linear = np.prod(np.linalg.svd(J[3:], compute_uv=False))
+        assert kin.manipulability(q, rows="linear") == pytest.approx(linear, rel=1e-7, abs=1e-12)
     # Wrist singularity: wrist_2 = 0 aligns the wrist_1 and wrist_3 axes.
     q = np.array(kin.home_q)
     q[4] = 0.0

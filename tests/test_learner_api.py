@@ -139,17 +139,25 @@ def test_collection_autoreset_final_obs_and_truncation(tiny, num_envs):
 
 
 def test_segment_boundary_cuts_episodes_as_truncation(tiny):
-    """Choice for exact resume: every eval_every steps the envs are reset; the cut transition bootstraps."""
-    trainer = Trainer(tiny(algo="sac", total_steps=150, eval_every=50, eval_episodes=0, learning_starts=200))
+    """Choice for exact resume: every eval_every steps the envs are reset; the cut transition bootstraps.
+
+    CountEnv ends an episode only where t reaches 4 (its coin) or 6, so a last row whose next t is another value was
+    cut by the segment boundary, whatever flag the trainer stored. With eval_every = 45 (seeded) every segment ends
+    mid-episode (next t = 0.3, 0.5, 0.1), which the test asserts before it checks the stored flags."""
+    k = 45
+    trainer = Trainer(tiny(algo="sac", total_steps=3 * k, eval_every=k, eval_episodes=0, learning_starts=200))
     trainer.train()
     s, ns, term = trainer.buffer.column("s"), trainer.buffer.column("next_s"), trainer.buffer.column("terminated")
-    natural = [bool(term[e]) or ns[e][0] == np.float32(0.6) for e in (49, 99, 149)]  # ended by the env itself
-    for end, nat in zip((49, 99), natural, strict=False):
+    ends = (k - 1, 2 * k - 1, 3 * k - 1)
+    cut = [ns[e][0] not in (np.float32(0.4), np.float32(0.6)) for e in ends]  # from the state, not from the flag
+    assert all(cut), [float(ns[e][0]) for e in ends]
+    for end in ends:
+        assert term[end] == 0  # a cut episode is stored as a truncation (bootstrapped)
+    for end in ends[:2]:
         assert s[end + 1][0] == 0.0  # a fresh episode starts each segment
-        assert nat or term[end] == 0  # a cut episode is stored as a truncation (bootstrapped)
     assert trainer.counters["segment"] == 3
     starts = int((s[:, 0] == 0.0).sum())
-    assert trainer.counters["episodes"] == starts - natural.count(False)  # cut episodes are not counted
+    assert trainer.counters["episodes"] == starts - len(ends)  # cut episodes are not counted
 
 
 @pytest.mark.parametrize("algo", ["ebeac", "ebeac-diayn"])

@@ -47,9 +47,10 @@ def test_train_writes_run_directory(fake_heuristics, tmp_path, algo):
     if algo.startswith("ebeac"):
         assert {"eval_pi_z_success", "eval_pi_z_return", "entropy_pi_z", "q_loss_pi_z"} <= set(header)
         assert float(rows[-1]["w_z"]) > 0
+        assert float(rows[-1]["w_z"]) != pytest.approx(config["init_temperature"])  # π_z's temperature moved
     if "diayn" in algo:
         assert {"eval_pi_s_c0_return", "eval_pi_s_c1_return", "disc_loss"} <= set(header)
-    assert float(rows[-1]["w_s"]) != pytest.approx(1.0)  # temperatures moved
+    assert float(rows[-1]["w_s"]) != pytest.approx(config["init_temperature"])  # π_s's temperature moved
     assert _tb_files(run_dir)
     from pathlib import Path
 

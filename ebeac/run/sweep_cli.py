@@ -68,6 +68,12 @@ def _parse_value(text: str) -> Any:
         return text
 
 
+def check_max_trials(max_trials: int | None) -> None:
+    """``--max-trials``: none (every unfinished trial) or at least 1."""
+    if max_trials is not None and max_trials < 1:
+        raise ValueError(f"--max-trials must be >= 1, got {max_trials}")
+
+
 def build_spec(args: argparse.Namespace) -> SweepSpec:
     data: dict[str, Any] = load_spec_file(args.sweep_file) if args.sweep_file else {}
     unknown = sorted(set(data) - {f.name for f in dataclasses.fields(SweepSpec)})
@@ -187,8 +193,7 @@ def _run(args: argparse.Namespace) -> int:
         pairs = {(c.env_id, c.effective_heuristics, c.algo) for _, c in trials}
         for env_id, hset, algo in sorted(pairs):
             check_env_pair(env_id, hset, algo, registry.get(algo).needs_z)
-        if args.max_trials is not None and args.max_trials < 1:
-            raise ValueError(f"--max-trials must be >= 1, got {args.max_trials}")
+        check_max_trials(args.max_trials)
     except (ValueError, OSError) as exc:
         print(f"ebeac-sweep: error: {exc}", file=sys.stderr)
         return 2

@@ -358,6 +358,43 @@ def test_a_report_refuses_a_run_given_twice(tmp_path, capsys):
     assert "| 1.00 (1 run) | 2.0 (1 run) |" in row and "[" not in row
 
 
+def test_a_report_on_bad_input_says_which_file_in_one_line_and_writes_nothing(tmp_path, capsys):
+    """A corrupt or foreign file in one run of many is named; an --out that is a file, or cannot be made, is refused;
+    runs with no evaluation row have nothing to report. Each: exit 2, one line, no output folder or file written."""
+    from ebeac.analysis.cli import plot_main, report_main
+    from tests.fake_runs import write_run
+
+    good = [write_run(tmp_path / "runs", f"sac-s{k}", "sac", [0.5, 1.0], seed=k) for k in (0, 1)]
+    (tmp_path / "afile").write_text("keep me")
+    cases = [
+        (lambda: (good[1] / "config.json").write_text('{"algo": "sac", '), f"{good[1]}/config.json: corrupt JSON"),
+        (lambda: (good[1] / "config.json").write_text("[1, 2]"), f"{good[1]}/config.json: not a run's config"),
+        (lambda: (good[1] / "config.json").write_text('{"seed": 1}'), f"{good[1]}/config.json: not a run's config"),
+        (lambda: (good[1] / "episodes.csv").write_text("env_steps,return\n100,abc\n"),
+         f"{good[1]}/episodes.csv: not an episodes file"),
+    ]  # fmt: skip
+    config = (good[1] / "config.json").read_bytes()
+    for spoil, needle in cases:
+        spoil()
+        for main in (report_main, plot_main):
+            assert main([str(tmp_path / "runs"), "--out", str(tmp_path / "out")]) == 2
+            assert needle in _error_line(capsys)
+        (good[1] / "config.json").write_bytes(config)
+        (good[1] / "episodes.csv").unlink(missing_ok=True)
+    assert report_main([str(tmp_path / "runs"), "--out", str(tmp_path / "afile")]) == 2
+    assert f"--out {tmp_path / 'afile'} is a file; give a folder" in _error_line(capsys)
+    assert report_main([str(tmp_path / "runs"), "--out", str(tmp_path / "afile" / "sub")]) == 2
+    assert "cannot create it (Not a directory)" in _error_line(capsys)
+    assert (tmp_path / "afile").read_text() == "keep me" and not (tmp_path / "out").exists()
+    empty = tmp_path / "empty" / "sac-s0"
+    empty.mkdir(parents=True)
+    (empty / "config.json").write_text(json.dumps({"algo": "sac", "seed": 0, "env_id": "E", "total_steps": 2000}))
+    (empty / "metrics.csv").write_text("env_steps,episodes,eval_headline_return,eval_headline_success\n")
+    assert report_main([str(tmp_path / "empty"), "--out", str(tmp_path / "out"), "--include-unfinished"]) == 2
+    assert "no run has an evaluation row yet" in _error_line(capsys) and not (tmp_path / "out").exists()
+    assert report_main([str(tmp_path / "runs"), "--out", str(tmp_path / "out")]) == 0  # and the good runs report
+
+
 def test_a_continuation_killed_on_the_way_is_not_finished(tmp_path, monkeypatch):
     """Continuing a finished trial to a larger total: killed after one more checkpoint, the trial is "running"
     (not "finished") and the next run finishes it; a run continued by hand (ebeac-train --resume) likewise."""

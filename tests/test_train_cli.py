@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -166,6 +167,7 @@ def _error_line(capsys) -> str:
         (["--init-temperature", "nan"], "init_temperature must be a finite number"),
         (["--target-entropy", "nan"], "target_entropy must be a finite number"),
         (["--run-dir", "/dev/null"], "is a file; give a folder"),
+        (["--run-dir", "/dev/null/run"], "--run-dir /dev/null/run: cannot create it (Not a directory)"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(fake_heuristics, tmp_path, capsys, flags, needle):
@@ -173,6 +175,23 @@ def test_bad_input_exits_2_with_one_line(fake_heuristics, tmp_path, capsys, flag
         raise SystemExit(_train(tmp_path, "--algo", "ebeac", *flags)[0])
     assert exc.value.code == 2
     assert needle in _error_line(capsys)
+
+
+def test_a_run_without_its_checkpoint_is_not_overwritten(fake_heuristics, tmp_path, capsys):
+    """A folder with a run's records and no checkpoint (a committed trial copy, a run killed before its first
+    checkpoint) is refused as a new run's --run-dir with one line, and every file in it stays as it was."""
+    import shutil
+
+    rc, run_dir = _train(tmp_path, "--algo", "ebeac", "--total-steps", "100")
+    assert rc == 0
+    shutil.rmtree(f"{run_dir}/checkpoints")
+    before = {p: p.read_bytes() for p in Path(run_dir).rglob("*") if p.is_file() and p.name != ".lock"}
+    assert {"config.json", "metrics.csv"} <= {p.name for p in before}
+    capsys.readouterr()
+    rc, _ = _train(tmp_path, "--algo", "sac", "--total-steps", "100")
+    assert rc == 2
+    assert f"{run_dir} already holds a run's files (config.json, metrics.csv" in _error_line(capsys)
+    assert {p: p.read_bytes() for p in Path(run_dir).rglob("*") if p.is_file() and p.name != ".lock"} == before
 
 
 def test_bad_checkpoints_exit_2(fake_heuristics, tmp_path, capsys):

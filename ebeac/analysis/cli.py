@@ -87,10 +87,20 @@ def _main(argv, prog: str, action, configure=None, check=None) -> int:
         "--include-unfinished, how a session keeps its trials, finished or not, before the analysis is due",
     )
     args = parser.parse_args(argv)
+    out = Path(args.out)
     try:
+        if out.exists() and not out.is_dir():
+            raise ValueError(f"--out {out} is a file; give a folder")
         groups = _load(args.runs, args.include_unfinished, prog)
+        if not args.trials_only and not any(r.metrics.get("env_steps", np.zeros(0)).size for g in groups.values()
+                                            for r in g):  # fmt: skip
+            raise ValueError("no run has an evaluation row yet (metrics.csv holds only its header): nothing to show")
         if check is not None and not args.trials_only:
             check(groups, args)  # bad input is refused before anything is written
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ValueError(f"--out {out}: cannot create it ({exc.strerror}); give a writable folder") from None
     except (FileNotFoundError, KeyError, ValueError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2

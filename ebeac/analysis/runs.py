@@ -69,7 +69,14 @@ def find_runs(paths) -> list[Path]:
 
 
 def load_run(run_dir: Path) -> Run:
-    config = json.loads((run_dir / "config.json").read_text())
+    """The run in ``run_dir``; ``ValueError`` naming the file when one of its files cannot be read as a run's."""
+    path = run_dir / "config.json"
+    try:
+        config = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: corrupt JSON ({exc})") from None
+    if not isinstance(config, dict) or not isinstance(config.get("algo"), str):
+        raise ValueError(f"{path}: not a run's config (a JSON object with its 'algo', 'env_id', 'seed', ...)")
     with open(run_dir / "metrics.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     columns: dict[str, np.ndarray] = {}
@@ -89,8 +96,13 @@ def training_returns(run_dir: Path) -> tuple[np.ndarray, np.ndarray] | None:
     ``--save-trials``) or else the run's TensorBoard events (``charts/episodic_return``); None if neither."""
     path = run_dir / EPISODES_FILE
     if path.is_file():
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-        return data[:, 0], data[:, 1]
+        try:
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        except ValueError as exc:
+            raise ValueError(f"{path}: not an episodes file (rows of env_steps,return numbers): {exc}") from None
+        if data.size and data.shape[1] != 2:
+            raise ValueError(f"{path}: not an episodes file (rows of env_steps,return numbers)")
+        return (data[:, 0], data[:, 1]) if data.size else (np.zeros(0), np.zeros(0))
     if not any(run_dir.glob("events.out.tfevents*")):
         return None
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator

@@ -33,6 +33,26 @@ def claim_new_dir(base: Path) -> Path:
     raise UserInputError(f"{base}: 999 run directories of that name already exist; give --run-dir")
 
 
+RUN_FILES = ("config.json", "metrics.csv", "episodes.csv", "agent.pt", "checkpoints")
+"""What a run directory's training writes: a folder holding any of them holds a run."""
+
+
+def check_new_run_dir(run_dir: Path) -> None:
+    """Refuse to start a new run in ``run_dir`` if it already holds a run's files: its checkpoint (to resume), or,
+    with none, the records of a run that would be overwritten (a committed trial copy, or a run killed before its
+    first checkpoint)."""
+    from ebeac.checkpoint import STATE_FILE
+
+    if (run_dir / "checkpoints" / STATE_FILE).exists():
+        raise UserInputError(f"{run_dir} already holds a run; use --resume {run_dir} or a new --run-dir")
+    held = [name for name in RUN_FILES if (run_dir / name).exists()]
+    if held:
+        raise UserInputError(
+            f"{run_dir} already holds a run's files ({', '.join(held)}) and no checkpoint to resume from; give a new "
+            "--run-dir (or move that folder away)"
+        )
+
+
 class RunDirInUse(UserInputError):
     """Another process (or another trainer in this one) holds the run directory's lock."""
 
@@ -70,8 +90,12 @@ class RunDirLock:
             return
         path = run_dir / ".lock"
         for _ in range(5):
-            run_dir.mkdir(parents=True, exist_ok=True)
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                run_dir.mkdir(parents=True, exist_ok=True)
+                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            except (FileExistsError, NotADirectoryError, PermissionError, FileNotFoundError) as exc:
+                raise UserInputError(f"--run-dir {run_dir}: cannot create it ({exc.strerror}); give a folder "
+                                     "that can be written") from None  # fmt: skip
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError as exc:

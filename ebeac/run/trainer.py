@@ -51,7 +51,7 @@ from ebeac.run.evaluation import SegmentEvaluation, segment_row
 from ebeac.run.logs import RunLog, parse_row
 from ebeac.run.numerics import Heartbeat, NonFiniteLossError, check_finite
 from ebeac.run.resume import resume_config
-from ebeac.run.rundir import RunDirLock, claim_new_dir, default_run_dir
+from ebeac.run.rundir import RunDirLock, check_new_run_dir, claim_new_dir, default_run_dir
 from ebeac.run.tally import SegmentTally
 from ebeac.torch_setup import resolve_device, set_training_numerics
 from ebeac.transitions import FIELDS
@@ -105,10 +105,8 @@ class Trainer:
         self.pool: CollectorPool | None = None
         self.evaluation = SegmentEvaluation(config, self.run_dir)
         try:
-            if checkpoint is None and (self.run_dir / "checkpoints" / checkpoint_module.STATE_FILE).exists():
-                raise UserInputError(
-                    f"{self.run_dir} already holds a run; use --resume {self.run_dir} or a new --run-dir"
-                )
+            if checkpoint is None:
+                check_new_run_dir(self.run_dir)  # a run there (with or without its checkpoint) is not overwritten
             torch.manual_seed(config.seed)
             self.rng = np.random.default_rng(config.seed)
             asynchronous = (config.num_envs > 1 or config.overlap) and not config.collectors

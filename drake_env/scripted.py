@@ -116,8 +116,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    if args.episodes < 1:
-        print("ebeac-expert: --episodes must be at least 1", file=sys.stderr)
+    problem = (
+        "--episodes must be at least 1" if args.episodes < 1
+        else f"--seed must be >= 0, got {args.seed}" if args.seed < 0
+        else f"--grasp-at applies to the v1 tasks only, not {args.env}" if args.grasp_at and args.env.endswith("-v0")
+        else ""
+    )  # fmt: skip
+    if problem:
+        print(f"ebeac-expert: {problem}", file=sys.stderr)
         return 2
     env = gym.make(args.env)
     results = run_episodes(env, Expert(env, grasp_at=args.grasp_at), args.episodes, args.seed)

@@ -208,7 +208,14 @@ class TrainConfig:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - names)
         if unknown:
-            raise ValueError(f"unknown config keys {unknown}")
+            import difflib
+
+            near = {k: difflib.get_close_matches(k, names, n=1) for k in unknown}
+            hints = "; ".join(f"{k}: did you mean {m[0]}?" for k, m in near.items() if m)
+            raise ValueError(
+                f"unknown config keys {unknown}{' (' + hints + ')' if hints else ''}; the keys are TrainConfig's "
+                "fields, which ebeac-train --help lists as flags (--total-steps is total_steps)"
+            )
         return cls(**data)
 
     def validate(self) -> None:

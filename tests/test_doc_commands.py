@@ -333,7 +333,7 @@ def test_the_value_check_catches_bad_values(monkeypatch):
         ("line 4", "invalid int value: '1e5'"),
         ("line 7", "no-such.yaml"),
         ("line 8", "total_steps must be >= 1"),
-        ("line 9", "invalid literal for int()"),
+        ("line 9", "--seeds takes a comma-separated list of ints"),
         ("line 5", "distanse"),
         ("line 6", "NoSuchTask-v9"),
         ("line 10", "epsilon applies to the EBE-AC algos only"),  # --algo sac --epsilon 0.1; ebeac's is fine

@@ -263,12 +263,36 @@ def test_a_checkpoint_of_other_settings_whose_config_json_is_lost_fails_its_tria
         (["--algos", "ebeac", "--heuristics", "distance,colour"], "colour"),
         (["--algos", "sac", "--set", "batch_size=0"], "batch_size"),
         (["--algos", "sac", "--set", "no_such_field=1"], "no_such_field"),
+        (["--algos", "sac", "--set", "total_step=600"], "total_step: did you mean total_steps?"),
+        (["--algos", "sac", "--seeds", "0,a"], "--seeds takes a comma-separated list of ints, e.g. 0,1,2; got '0,a'"),
+        (["--algos", "ebeac", "--epsilons", "0.1,x"], "--epsilons takes a comma-separated list of floats"),
     ],
 )
 def test_bad_sweeps_exit_2_with_one_line(tmp_path, capsys, argv, needle):
     assert sweep_main([*argv, "--sweep-dir", str(tmp_path / "s"), "--dry-run"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0]
+    assert not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ("algos: [sac]\nseeds: 0\n", "seeds is empty, so the sweep has no trials; give e.g. seeds: 3 or [0]"),
+        ("algos: []\n", "algos is empty"),
+        ("algos: [sac]\nsweep_dir:\n", "sweep_dir must be a folder path (a string)"),
+        ("algos: [sac]\nsweep_dir: 5\n", "sweep_dir must be a folder path (a string)"),
+        ("algos: [sac]\ncpus_per_trial: [1]\n", "cpus_per_trial must be a number > 0, got [1]"),
+        ("algos: [sac]\nsweep_dir: {afile}\n", "is a file; give a folder"),
+    ],
+)
+def test_bad_sweep_files_exit_2_with_one_line_and_touch_nothing(tmp_path, capsys, text, needle):
+    (tmp_path / "afile").write_text("keep me")
+    (tmp_path / "sweep.yaml").write_text(text.format(afile=tmp_path / "afile"))
+    assert sweep_main([str(tmp_path / "sweep.yaml"), "--dry-run"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+    assert (tmp_path / "afile").read_text() == "keep me"
 
 
 def test_ablation_grid_and_dry_run(tmp_path, capsys):

@@ -346,3 +346,25 @@ def test_overlap_acts_one_update_behind_and_stays_exact(fake_heuristics, tiny, t
     assert _rows(full) == _rows(again) == _rows(part)
     _, seq = _train(tmp_path, "--algo", "ebeac", "--eval-every", "60", "--total-steps", "180", name="seq")
     assert _rows(full) != _rows(seq)  # a different (equally valid) schedule
+
+
+@pytest.mark.parametrize(
+    "program, argv, needle",
+    [
+        ("ebeac-eval", ["run", "--episodes", "ten"], "argument --episodes: invalid int value: 'ten'"),
+        ("ebeac-sweep", ["--max-trials", "x"], "argument --max-trials: invalid int value: 'x'"),
+        ("ebeac-report", [], "the following arguments are required: runs"),
+        ("ebeac-plot", ["r", "--bogus"], "unrecognized arguments: --bogus"),
+    ],
+)
+def test_every_programs_flag_errors_are_one_line(capsys, program, argv, needle):
+    """As ebeac-train's: argparse's errors are one line (no usage block), exit status 2."""
+    from ebeac.analysis.cli import plot_main, report_main
+    from ebeac.run.sweep_cli import main as sweep_main
+
+    main = {"ebeac-eval": eval_cli.main, "ebeac-sweep": sweep_main, "ebeac-report": report_main,
+            "ebeac-plot": plot_main}[program]  # fmt: skip
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert _error_line(capsys) == f"{program}: error: {needle}"

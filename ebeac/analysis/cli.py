@@ -26,7 +26,6 @@ print ``wrote PATH`` on stdout for each file they write (``ebeac-report`` after 
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -42,6 +41,7 @@ from ebeac.analysis.paper import require_training_returns, write_claims
 from ebeac.analysis.profiles import write_improvement, write_profiles
 from ebeac.analysis.runs import EPISODES_FILE, find_runs, finished, group_runs, load_run
 from ebeac.analysis.tables import table_rows, write_table
+from ebeac.errors import OneLineParser
 from ebeac.machine import MACHINES_FILE
 
 
@@ -62,7 +62,7 @@ def _load(paths, include_unfinished: bool = False, prog: str = "ebeac-report") -
 
 
 def _main(argv, prog: str, action, configure=None, check=None) -> int:
-    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog=prog, description=__doc__.splitlines()[0])
     if configure is not None:
         configure(parser)
     parser.add_argument("runs", nargs="+", help="run directories, sweep directories, or folders holding them")

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import argparse
 import logging
 import sys
 from collections.abc import Sequence
 
-from ebeac.errors import UserInputError
+from ebeac.errors import OneLineParser, UserInputError
 from ebeac.eval.evaluate import evaluate_policy, evaluation_names, format_table
 from ebeac.eval.policy import load_agent
 from ebeac.eval.qcheck import Q_CHECK_REFUSES_DIAYN, format_q_check, q_check, q_check_steps
@@ -18,7 +17,7 @@ from ebeac.torch_setup import resolve_device, run_numerics
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``ebeac-eval RUN_DIR_OR_CHECKPOINT --episodes N``: print success rate and return per policy."""
-    parser = argparse.ArgumentParser(prog="ebeac-eval", description=main.__doc__)
+    parser = OneLineParser(prog="ebeac-eval", description=main.__doc__)
     parser.add_argument("checkpoint", help="run directory or checkpoint file")
     parser.add_argument("--episodes", type=int, default=10, help="deterministic episodes per policy (per skill)")
     parser.add_argument("--seed", type=int, default=None, help="first episode seed (default: run seed + 10**6)")

@@ -15,9 +15,10 @@ import re
 import sys
 import types
 from collections.abc import Sequence
-from typing import Any, NoReturn, Union, get_args, get_origin, get_type_hints
+from typing import Any, Union, get_args, get_origin, get_type_hints
 
 from ebeac.config import ALGOS, PRESETS, TrainConfig
+from ebeac.errors import OneLineParser
 
 FLAG_NAMES: dict[str, list[str]] = {
     "env_id": ["--env", "--env-id"],
@@ -26,12 +27,6 @@ FLAG_NAMES: dict[str, list[str]] = {
 }
 """Flags that differ from ``--field-name``."""
 SKIPPED = {"extra"}
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        """One line on stderr and exit status 2 (argparse prints usage too)."""
-        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -80,7 +75,7 @@ def _base_type(hint: Any) -> Any:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="ebeac-train", description="Train SAC, EBE-AC, DIAYN or EBE-AC + DIAYN.")
+    parser = OneLineParser(prog="ebeac-train", description="Train SAC, EBE-AC, DIAYN or EBE-AC + DIAYN.")
     parser.add_argument(
         "--resume",
         metavar="RUN_DIR",

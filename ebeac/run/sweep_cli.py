@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ebeac.algos import registry
+from ebeac.errors import OneLineParser
 from ebeac.rollout.envs import check_env_pair
 from ebeac.run.sweep import run_sweep
 from ebeac.run.sweep_grid import SweepSpec, check_existing, committed_finished, grid
@@ -85,9 +86,9 @@ def build_spec(args: argparse.Namespace) -> SweepSpec:
     if args.heuristics:
         data["heuristics"] = args.heuristics
     if args.epsilons:
-        data["epsilons"] = [float(x) for x in args.epsilons.split(",")]
+        data["epsilons"] = _numbers(args.epsilons, float, "--epsilons", "0.1,0.2")
     if args.seeds:
-        data["seeds"] = [int(x) for x in args.seeds.split(",")]
+        data["seeds"] = _numbers(args.seeds, int, "--seeds", "0,1,2")
     if isinstance(data.get("seeds"), int) and not isinstance(data["seeds"], bool):
         data["seeds"] = list(range(data["seeds"]))
     _as_list(data, "algos", str, "[sac, ebeac:0.1]")
@@ -96,6 +97,10 @@ def build_spec(args: argparse.Namespace) -> SweepSpec:
     _as_list(data, "epsilons", float, "[0.1, 0.2]")
     if any(s < 0 for s in data.get("seeds") or []):
         raise ValueError(f"seeds must be >= 0, got {data['seeds']}")
+    for key, example in (("algos", "[sac, ebeac:0.1]"), ("heuristics", "[all]"), ("seeds", "3 or [0]"),
+                         ("epsilons", "[0.1]")):  # fmt: skip
+        if key in data and not data[key]:
+            raise ValueError(f"{key} is empty, so the sweep has no trials; give e.g. {key}: {example}")
     if not isinstance(data.get("config") or {}, dict):
         raise ValueError(f"config must be a mapping of TrainConfig fields, got {data['config']!r}")
     config = dict(data.get("config") or {})
@@ -120,9 +125,26 @@ def build_spec(args: argparse.Namespace) -> SweepSpec:
         raise ValueError(
             f"committed must be a folder path (a string), e.g. results/v1-main/trials; got {data['committed']!r}"
         )
-    if float(data.get("cpus_per_trial", 1.0)) <= 0:
-        raise ValueError(f"cpus_per_trial must be > 0, got {data['cpus_per_trial']}")
+    cpus = data.get("cpus_per_trial", 1.0)
+    if isinstance(cpus, bool) or not isinstance(cpus, int | float) or cpus <= 0:
+        raise ValueError(f"cpus_per_trial must be a number > 0, got {cpus!r}")
+    if "sweep_dir" in data:
+        if not isinstance(data["sweep_dir"], str) or not data["sweep_dir"]:
+            raise ValueError(
+                f"sweep_dir must be a folder path (a string), e.g. runs/sweeps/NAME; got {data['sweep_dir']!r}"
+            )
+        if Path(data["sweep_dir"]).exists() and not Path(data["sweep_dir"]).is_dir():
+            raise ValueError(f"sweep_dir {data['sweep_dir']} is a file; give a folder")
     return SweepSpec(**data)
+
+
+def _numbers(text: str, kind: type, flag: str, example: str) -> list:
+    try:
+        return [kind(x) for x in text.split(",")]
+    except ValueError:
+        raise ValueError(
+            f"{flag} takes a comma-separated list of {kind.__name__}s, e.g. {example}; got {text!r}"
+        ) from None
 
 
 class _Stopped(KeyboardInterrupt):
@@ -144,7 +166,7 @@ def _interrupt(signum, frame):
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``ebeac-sweep`` command line (:func:`build_spec` reads its result)."""
-    parser = argparse.ArgumentParser(prog="ebeac-sweep", description="Run a grid of training runs on Ray.")
+    parser = OneLineParser(prog="ebeac-sweep", description="Run a grid of training runs on Ray.")
     parser.add_argument("sweep_file", nargs="?", help="YAML or TOML sweep file (keys: SweepSpec fields)")
     parser.add_argument("--algos", help="comma list, e.g. sac,diayn,ebeac:0.1,ebeac-diayn:0.2")
     parser.add_argument("--heuristics", nargs="+", metavar="SET", help="heuristic sets: distance,grasp all ablation")

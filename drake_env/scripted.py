@@ -103,9 +103,11 @@ def run_episodes(env: gym.Env, policy, episodes: int, seed: int = 0) -> list[dic
 def main(argv: list[str] | None = None) -> int:
     import drake_env  # noqa: F401  (registers the envs)
 
-    parser = argparse.ArgumentParser(
-        prog="ebeac-expert", description="Run the scripted expert and print its success rate."
-    )
+    class Parser(argparse.ArgumentParser):
+        def error(self, message: str):  # one line, as the other programs' (argparse prints its usage too)
+            self.exit(2, f"{self.prog}: error: {message}\n")
+
+    parser = Parser(prog="ebeac-expert", description="Run the scripted expert and print its success rate.")
     parser.add_argument(
         "--env",
         default="drake_env/PickAndLift-v1",
@@ -123,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
         else ""
     )  # fmt: skip
     if problem:
-        print(f"ebeac-expert: {problem}", file=sys.stderr)
+        print(f"ebeac-expert: error: {problem}", file=sys.stderr)
         return 2
     env = gym.make(args.env)
     results = run_episodes(env, Expert(env, grasp_at=args.grasp_at), args.episodes, args.seed)

@@ -372,14 +372,17 @@ def test_a_report_on_bad_input_says_which_file_in_one_line_and_writes_nothing(tm
         (lambda: (good[1] / "config.json").write_text('{"seed": 1}'), f"{good[1]}/config.json: not a run's config"),
         (lambda: (good[1] / "episodes.csv").write_text("env_steps,return\n100,abc\n"),
          f"{good[1]}/episodes.csv: not an episodes file"),
+        (lambda: (good[1] / "metrics.csv").write_bytes(b"env_steps\n\xff\n"),
+         f"{good[1]}/metrics.csv: not a metrics file"),
     ]  # fmt: skip
-    config = (good[1] / "config.json").read_bytes()
+    config, metrics = (good[1] / "config.json").read_bytes(), (good[1] / "metrics.csv").read_bytes()
     for spoil, needle in cases:
         spoil()
         for main in (report_main, plot_main):
             assert main([str(tmp_path / "runs"), "--out", str(tmp_path / "out")]) == 2
             assert needle in _error_line(capsys)
         (good[1] / "config.json").write_bytes(config)
+        (good[1] / "metrics.csv").write_bytes(metrics)
         (good[1] / "episodes.csv").unlink(missing_ok=True)
     assert report_main([str(tmp_path / "runs"), "--out", str(tmp_path / "afile")]) == 2
     assert f"--out {tmp_path / 'afile'} is a file; give a folder" in _error_line(capsys)

@@ -283,6 +283,7 @@ def test_bad_sweeps_exit_2_with_one_line(tmp_path, capsys, argv, needle):
         ("algos: [sac]\nsweep_dir:\n", "sweep_dir must be a folder path (a string)"),
         ("algos: [sac]\nsweep_dir: 5\n", "sweep_dir must be a folder path (a string)"),
         ("algos: [sac]\ncpus_per_trial: [1]\n", "cpus_per_trial must be a number > 0, got [1]"),
+        ("algos: [sac]\ncpus_per_trial: .nan\n", "cpus_per_trial must be a number > 0, got nan"),
         ("algos: [sac]\nsweep_dir: {afile}\n", "is a file; give a folder"),
     ],
 )

@@ -397,9 +397,9 @@ def test_ebeac_expert_cli_defaults_to_ebeac_trains_env(capsys):
     assert float(out[0][len(head) :]) > 100.0  # success adds +110 (Range 3)
     assert main(["--episodes", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["ebeac-expert: --episodes must be at least 1"]
+    assert err == ["ebeac-expert: error: --episodes must be at least 1"]
     assert main(["--seed", "-1"]) == 2
-    assert capsys.readouterr().err.strip().splitlines() == ["ebeac-expert: --seed must be >= 0, got -1"]
+    assert capsys.readouterr().err.strip().splitlines() == ["ebeac-expert: error: --seed must be >= 0, got -1"]
     assert main(["--env", "drake_env/PickAndLift-v0", "--grasp-at", "com"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["ebeac-expert: --grasp-at applies to the v1 tasks only, not drake_env/PickAndLift-v0"]
+    assert err == ["ebeac-expert: error: --grasp-at applies to the v1 tasks only, not drake_env/PickAndLift-v0"]

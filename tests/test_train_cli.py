@@ -167,7 +167,7 @@ def _error_line(capsys) -> str:
         (["--init-temperature", "nan"], "init_temperature must be a finite number"),
         (["--target-entropy", "nan"], "target_entropy must be a finite number"),
         (["--run-dir", "/dev/null"], "is a file; give a folder"),
-        (["--run-dir", "/dev/null/run"], "--run-dir /dev/null/run: cannot create it (Not a directory)"),
+        (["--run-dir", "/dev/null/run"], "/dev/null/run: cannot create the run folder or its .lock file (Not a dir"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(fake_heuristics, tmp_path, capsys, flags, needle):
@@ -355,16 +355,18 @@ def test_overlap_acts_one_update_behind_and_stays_exact(fake_heuristics, tiny, t
         ("ebeac-sweep", ["--max-trials", "x"], "argument --max-trials: invalid int value: 'x'"),
         ("ebeac-report", [], "the following arguments are required: runs"),
         ("ebeac-plot", ["r", "--bogus"], "unrecognized arguments: --bogus"),
+        ("ebeac-expert", ["--env", "bogus"], "argument --env: invalid choice: 'bogus'"),
     ],
 )
 def test_every_programs_flag_errors_are_one_line(capsys, program, argv, needle):
     """As ebeac-train's: argparse's errors are one line (no usage block), exit status 2."""
+    from drake_env.scripted import main as expert_main
     from ebeac.analysis.cli import plot_main, report_main
     from ebeac.run.sweep_cli import main as sweep_main
 
     main = {"ebeac-eval": eval_cli.main, "ebeac-sweep": sweep_main, "ebeac-report": report_main,
-            "ebeac-plot": plot_main}[program]  # fmt: skip
+            "ebeac-plot": plot_main, "ebeac-expert": expert_main}[program]  # fmt: skip
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2
-    assert _error_line(capsys) == f"{program}: error: {needle}"
+    assert _error_line(capsys).startswith(f"{program}: error: {needle}")

@@ -100,7 +100,9 @@ def _main(argv, prog: str, action, configure=None, check=None) -> int:
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise ValueError(f"--out {out}: cannot create it ({exc.strerror}); give a writable folder") from None
+            raise ValueError(
+                f"--out {out}: cannot create it ({exc.strerror}); give a folder that can be written"
+            ) from None
     except (FileNotFoundError, KeyError, ValueError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2

@@ -77,8 +77,11 @@ def load_run(run_dir: Path) -> Run:
         raise ValueError(f"{path}: corrupt JSON ({exc})") from None
     if not isinstance(config, dict) or not isinstance(config.get("algo"), str):
         raise ValueError(f"{path}: not a run's config (a JSON object with its 'algo', 'env_id', 'seed', ...)")
-    with open(run_dir / "metrics.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
+    try:
+        with open(run_dir / "metrics.csv", newline="", encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(f"{run_dir / 'metrics.csv'}: not a metrics file ({exc})") from None
     columns: dict[str, np.ndarray] = {}
     for key in rows[0] if rows else []:
         values = []

@@ -149,11 +149,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(exc, file=sys.stderr)
         return exc.exit_status
     except KeyboardInterrupt as exc:  # a second signal before the checkpoint was written
-        print(
-            f"ebeac-train: stopped at once; resume from the last checkpoint with: ebeac-train --resume "
-            f"{trainer.run_dir}",
-            file=sys.stderr,
-        )
+        from ebeac.checkpoint import STATE_FILE
+
+        if (trainer.run_dir / "checkpoints" / STATE_FILE).exists():
+            then = f"resume from the last checkpoint with: ebeac-train --resume {trainer.run_dir}"
+        else:
+            then = f"no checkpoint was written yet: start again with a new --run-dir (or move {trainer.run_dir} away)"
+        print(f"ebeac-train: stopped at once; {then}", file=sys.stderr)
         return 128 + int(getattr(exc, "signum", 2))  # 130 for SIGINT, 143 for SIGTERM
     if row:
         print(

@@ -48,8 +48,8 @@ def check_new_run_dir(run_dir: Path) -> None:
     held = [name for name in RUN_FILES if (run_dir / name).exists()]
     if held:
         raise UserInputError(
-            f"{run_dir} already holds a run's files ({', '.join(held)}) and no checkpoint to resume from; give a new "
-            "--run-dir (or move that folder away)"
+            f"{run_dir} already holds a run's files ({', '.join(held)}) but no checkpoint to resume (a copy of a "
+            "run, or one stopped before its first checkpoint): give a new --run-dir, or move that folder away"
         )
 
 
@@ -89,13 +89,15 @@ class RunDirLock:
         except ImportError:  # pragma: no cover - not POSIX
             return
         path = run_dir / ".lock"
-        for _ in range(5):
+        for attempt in range(5):
             try:
                 run_dir.mkdir(parents=True, exist_ok=True)
                 fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-            except (FileExistsError, NotADirectoryError, PermissionError, FileNotFoundError) as exc:
-                raise UserInputError(f"--run-dir {run_dir}: cannot create it ({exc.strerror}); give a folder "
-                                     "that can be written") from None  # fmt: skip
+            except OSError as exc:  # not a folder, not writable, a bad name, a full disk
+                if isinstance(exc, FileNotFoundError) and attempt < 4:
+                    continue  # the folder was moved away meanwhile (a discarded trial): make it again
+                raise UserInputError(f"{run_dir}: cannot create the run folder or its .lock file ({exc.strerror}); "
+                                     "give a folder that can be written") from None  # fmt: skip
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError as exc:

@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import json
 import logging
+import math
 import signal
 import sys
 import threading
@@ -97,8 +98,7 @@ def build_spec(args: argparse.Namespace) -> SweepSpec:
     _as_list(data, "epsilons", float, "[0.1, 0.2]")
     if any(s < 0 for s in data.get("seeds") or []):
         raise ValueError(f"seeds must be >= 0, got {data['seeds']}")
-    for key, example in (("algos", "[sac, ebeac:0.1]"), ("heuristics", "[all]"), ("seeds", "3 or [0]"),
-                         ("epsilons", "[0.1]")):  # fmt: skip
+    for key, example in (("algos", "[sac, ebeac:0.1]"), ("seeds", "3 or [0]")):  # (empty epsilons: the default ε)
         if key in data and not data[key]:
             raise ValueError(f"{key} is empty, so the sweep has no trials; give e.g. {key}: {example}")
     if not isinstance(data.get("config") or {}, dict):
@@ -126,7 +126,12 @@ def build_spec(args: argparse.Namespace) -> SweepSpec:
             f"committed must be a folder path (a string), e.g. results/v1-main/trials; got {data['committed']!r}"
         )
     cpus = data.get("cpus_per_trial", 1.0)
-    if isinstance(cpus, bool) or not isinstance(cpus, int | float) or cpus <= 0:
+    if isinstance(cpus, str):
+        try:
+            cpus = data["cpus_per_trial"] = float(cpus)  # a quoted number in the sweep file
+        except ValueError:
+            pass
+    if isinstance(cpus, bool) or not isinstance(cpus, int | float) or not math.isfinite(cpus) or cpus <= 0:
         raise ValueError(f"cpus_per_trial must be a number > 0, got {cpus!r}")
     if "sweep_dir" in data:
         if not isinstance(data["sweep_dir"], str) or not data["sweep_dir"]:

@@ -60,7 +60,8 @@ class TrainConfig:
     """Everything needed to rerun a training run. Defaults are a full experiment."""
 
     algo: str = "ebeac"
-    """Learner: ``sac`` | ``ebeac`` | ``diayn`` (SAC + DIAYN add-on) | ``ebeac-diayn`` (:mod:`ebeac.algos.registry`)."""
+    """Learner: ``sac`` | ``ebeac`` | ``diayn`` (SAC + DIAYN add-on) | ``ebeac-diayn`` | ``crossq``
+    (:mod:`ebeac.algos.registry`)."""
     env_id: str = "drake_env/PickAndLift-v1"
     """Gymnasium id. ``drake_env/...`` ids are registered by importing ``drake_env`` (done lazily). Choice:
     ``PickAndLift-v1``, whose grasp means holding the cube between the pads (``drake_env.grasp``). ``PickAndLift-v0``

@@ -75,7 +75,7 @@ def _base_type(hint: Any) -> Any:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="ebeac-train", description="Train SAC, EBE-AC, DIAYN or EBE-AC + DIAYN.")
+    parser = OneLineParser(prog="ebeac-train", description="Train SAC, EBE-AC, DIAYN, EBE-AC + DIAYN or CrossQ.")
     parser.add_argument(
         "--resume",
         metavar="RUN_DIR",

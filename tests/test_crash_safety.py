@@ -125,6 +125,42 @@ def test_resume_refuses_an_edited_config_and_rebuilds_a_lost_one(fake_heuristics
     assert "not a run directory" in _error_line(capsys)
 
 
+def test_the_lock_retries_a_folder_moved_away_and_names_a_folder_it_cannot_make(tmp_path, monkeypatch):
+    """A folder moved away between its mkdir and its .lock's open (a sweep discarding a trial) is made again, up to
+    five tries; a folder that cannot be made is one UserInputError naming it; a machine error is not the user's."""
+    import errno
+
+    from ebeac.errors import UserInputError
+    from ebeac.run import rundir
+
+    real_open, fails = os.open, []
+
+    def flaky_open(path, *args, **kwargs):
+        if len(fails) < fails_wanted:
+            fails.append(path)
+            raise FileNotFoundError(errno.ENOENT, "No such file or directory", path)
+        return real_open(path, *args, **kwargs)
+
+    monkeypatch.setattr(rundir.os, "open", flaky_open)
+    fails_wanted = 4
+    lock = rundir.RunDirLock(tmp_path / "a")
+    assert len(fails) == 4 and lock.fd is not None
+    lock.release()
+    fails.clear()
+    fails_wanted = 5
+    with pytest.raises(UserInputError, match=r"b: cannot create the run folder or its \.lock file \(No such file"):
+        rundir.RunDirLock(tmp_path / "b")
+    assert len(fails) == 5
+
+    def full_disk(path, *args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", path)
+
+    monkeypatch.setattr(rundir.os, "open", full_disk)
+    with pytest.raises(OSError) as caught:
+        rundir.RunDirLock(tmp_path / "c")
+    assert not isinstance(caught.value, UserInputError) and caught.value.errno == errno.ENOSPC
+
+
 def test_a_run_directory_in_use_is_refused_and_default_names_never_collide(
     fake_heuristics, tmp_path, capsys, monkeypatch
 ):
@@ -455,12 +491,24 @@ def test_the_run_lock_is_released_on_errors_and_garbage_collection_and_not_inher
     with pytest.raises(Exception, match="FrozenLake"):  # an env that cannot work fails before the folder is made
         Trainer(TrainConfig(algo="sac", env_id="FrozenLake-v1", run_dir=str(run_dir), progress=False))
     assert not run_dir.exists()
-    # a failure after taking the lock (the folder already holds a run): the lock goes with it
+    # a folder that already holds a run is refused before its lock is taken: no .lock is left in it
     held = tmp_path / "held"
     (held / "checkpoints").mkdir(parents=True)
     (held / "checkpoints" / checkpoint.STATE_FILE).write_bytes(b"")
-    with pytest.raises(Exception, match="already holds a run") as failure:
+    with pytest.raises(Exception, match="already holds a run"):
         Trainer(TrainConfig(algo="sac", env_id="drake_env/Reach-v0", run_dir=str(held), progress=False))
+    assert not (held / ".lock").exists()
+    # a failure after taking the lock (the envs cannot be built): the lock goes with it
+    import ebeac.run.trainer as trainer_module
+
+    def broken_envs(*args, **kwargs):
+        raise RuntimeError("the envs broke")
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(trainer_module, "make_vector_env", broken_envs)
+        with pytest.raises(RuntimeError, match="the envs broke") as failure:
+            Trainer(TrainConfig(algo="sac", env_id="drake_env/Reach-v0", run_dir=str(held / "new"), progress=False))
+    held = held / "new"
     assert (held / ".lock").is_file()  # it was taken (the file stays; the flock goes)
     # released by the error path itself: the traceback kept in `failure` keeps the half-built Trainer (and so its
     # lock object) alive, so garbage collection cannot be what frees it here

@@ -260,7 +260,9 @@ def test_the_command_line_exits_128_plus_the_signal_and_never_prints_a_traceback
     monkeypatch.setattr(Trainer, "train", stop_now)
     argv = ["--env", "Pendulum-v1", "--algo", "sac", "--run-dir", str(tmp_path / "a"), "--no-progress"]
     assert cli.main(argv) == 143  # stopped before any checkpoint: nothing to resume, and it says so
-    assert "stopped at once; no checkpoint was written yet: start again with a new --run-dir" in capsys.readouterr().err
+    assert "stopped at once; no checkpoint was written yet: run it again (with another --run-dir than" in (
+        capsys.readouterr().err
+    )
     argv[5] = str(tmp_path / "b")
 
     def stop_after_a_checkpoint(self):

@@ -154,7 +154,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if (trainer.run_dir / "checkpoints" / STATE_FILE).exists():
             then = f"resume from the last checkpoint with: ebeac-train --resume {trainer.run_dir}"
         else:
-            then = f"no checkpoint was written yet: start again with a new --run-dir (or move {trainer.run_dir} away)"
+            then = f"no checkpoint was written yet: run it again (with another --run-dir than {trainer.run_dir})"
         print(f"ebeac-train: stopped at once; {then}", file=sys.stderr)
         return 128 + int(getattr(exc, "signum", 2))  # 130 for SIGINT, 143 for SIGTERM
     if row:

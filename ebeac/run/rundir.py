@@ -57,6 +57,9 @@ class RunDirInUse(UserInputError):
     """Another process (or another trainer in this one) holds the run directory's lock."""
 
 
+_BAD_FOLDER = {errno.ENOTDIR, errno.EEXIST, errno.EACCES, errno.EPERM, errno.EROFS, errno.ENAMETOOLONG, errno.ENOENT}
+"""Errors creating a run folder or its lock that a different --run-dir avoids."""
+
 _HELD_LOCK_FDS: set[int] = set()
 
 
@@ -93,9 +96,11 @@ class RunDirLock:
             try:
                 run_dir.mkdir(parents=True, exist_ok=True)
                 fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-            except OSError as exc:  # not a folder, not writable, a bad name, a full disk
+            except OSError as exc:
                 if isinstance(exc, FileNotFoundError) and attempt < 4:
                     continue  # the folder was moved away meanwhile (a discarded trial): make it again
+                if exc.errno not in _BAD_FOLDER:
+                    raise  # the machine's error (a full disk, too many open files): not the user's
                 raise UserInputError(f"{run_dir}: cannot create the run folder or its .lock file ({exc.strerror}); "
                                      "give a folder that can be written") from None  # fmt: skip
             try:

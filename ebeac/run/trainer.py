@@ -100,6 +100,8 @@ class Trainer:
         else:
             self.run_dir = claim_new_dir(default_run_dir(config))
         config.run_dir = str(self.run_dir)
+        if checkpoint is None and lock is None and self.run_dir.is_dir():
+            check_new_run_dir(self.run_dir)  # before its lock: a refused folder gets no .lock file either
         self.lock, self._owns_lock = (lock, False) if lock is not None else (RunDirLock(self.run_dir), True)
         self.envs = None
         self.pool: CollectorPool | None = None

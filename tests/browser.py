@@ -1,15 +1,33 @@
-"""Headless Chromium screenshots of HTML files, robust to a machine with no network."""
+"""Headless Chromium screenshots of HTML files, robust to a machine with no network.
+
+Chromium is driven over the DevTools protocol on a pipe (``--remote-debugging-pipe``: it reads commands on its
+fd 3 and answers on fd 4, so no port is opened): load the page, wait for its load event, let it draw for
+``settle_ms`` of real time, then capture the viewport. Chromium's own ``--screenshot`` with
+``--virtual-time-budget`` was used before; here (Chromium 156, Debian 12, AMD EPYC, two training runs beside it)
+3 of 8 of its launches on a 5.9 MB replay hung after drawing the page and never wrote the file, while this way
+12 of 12 wrote it in 3.9-4.4 s (2026-12-24).
+"""
 
 from __future__ import annotations
 
+import base64
+import json
 import os
+import select
 import shutil
 import signal
-import subprocess
+import time
 from pathlib import Path
+from typing import NoReturn
 
 REQUIRE_BROWSER_ENV = "EBEAC_REQUIRE_BROWSER"
-"""Set to 1 (``.ci/run`` does) and a missing chromium fails the browser checks instead of skipping them."""
+"""Set to 1 (``.ci/run`` does) and a missing or hanging chromium fails the browser checks instead of skipping them."""
+
+WIDTH, HEIGHT = 800, 600
+
+
+class BrowserHung(Exception):
+    """Chromium did not answer within the time given (or closed its pipe)."""
 
 
 def chromium() -> str | None:
@@ -20,48 +38,39 @@ def chromium() -> str | None:
     return None
 
 
-def screenshot(html: Path, out: Path, budget_ms: int = 8000, timeout_s: float = 40.0, tries: int = 3) -> Path:
-    """Screenshot ``html`` (800x600) into ``out``; without chromium the calling test is skipped with a one-line
-    reason saying how to install it (failed instead when ``EBEAC_REQUIRE_BROWSER=1``).
+def _skip_or_fail(message: str) -> NoReturn:
+    import pytest
 
-    Every host name resolves to "not found" at once (``--host-resolver-rules``): Chromium's virtual time
-    stands still while a fetch is pending, so one hanging DNS lookup (a CDN link inside a page) would
-    otherwise stall the screenshot forever. Chromium's own ``--timeout`` (``timeout_s`` less 10 s, at least
-    half of it) stops a slow page load and screenshots what is drawn. The browser runs in its own process group,
-    killed whole after ``timeout_s``, and started again with a fresh profile, up to ``tries`` times; if every try
-    hangs, the calling test is skipped (the reason names the page).
+    if os.environ.get(REQUIRE_BROWSER_ENV, "") not in ("", "0"):
+        pytest.fail(f"{message} ({REQUIRE_BROWSER_ENV} is set: the browser checks are required)")
+    pytest.skip(message)
+
+
+def screenshot(html: Path, out: Path, settle_ms: int = 2000, timeout_s: float = 40.0, tries: int = 3) -> Path:
+    """Screenshot ``html`` (800x600) into ``out``, ``settle_ms`` after its load event.
+
+    Without chromium the calling test is skipped with a one-line reason saying how to install it. Every host name
+    resolves to "not found" at once (``--host-resolver-rules``), so a CDN link inside a page fails fast instead
+    of waiting on DNS. The browser runs in its own process group, killed whole when done or after ``timeout_s``,
+    and started again with a fresh profile, up to ``tries`` times; if every try hangs, the calling test is
+    skipped with the reason. With ``EBEAC_REQUIRE_BROWSER=1`` both cases fail instead.
     """
     exe = chromium()
     if exe is None:
-        import pytest
-
-        message = "chromium not found: install it with `apt-get install chromium` to run the browser checks"
-        if os.environ.get(REQUIRE_BROWSER_ENV, "") not in ("", "0"):
-            pytest.fail(f"{message} ({REQUIRE_BROWSER_ENV} is set: the browser checks are required)")
-        pytest.skip(message)
+        _skip_or_fail("chromium not found: install it with `apt-get install chromium` to run the browser checks")
     for attempt in range(tries):
-        returncode = _run_chromium(
-            exe, html, out, budget_ms, timeout_s, out.parent / f"chromium-profile-{out.stem}-{attempt}"
-        )
-        if returncode is not None:
-            break
-    else:
-        # A hung headless browser is an environment failure, not a wrong page. Here (Chromium 156, Debian 12, AMD
-        # EPYC, two training runs beside it) 3 of 16 launches on the same 5.9 MB replay hung after drawing the page,
-        # before writing the screenshot; the other 13 wrote it in 3-17 s. A fresh-clone suite saw it hang on both
-        # of two 60 s tries. If tries are independent, three of 40 s all hang in about one run in 150. Skip with the
-        # reason rather than fail the suite; a page that renders wrong still fails the pixel checks.
-        import pytest
-
-        pytest.skip(f"headless chromium hung {tries} times for {timeout_s:.0f} s on {html.name}; see {out.parent}")
-    if not out.exists():
-        raise RuntimeError(f"chromium wrote no screenshot (exit {returncode}); see {out.parent / 'chromium.log'}")
-    return out
+        profile = out.parent / f"chromium-profile-{out.stem}-{attempt}"
+        try:
+            out.write_bytes(capture(exe, html, profile, settle_ms, timeout_s, out.parent / "chromium.log"))
+            return out
+        except BrowserHung:
+            continue
+    _skip_or_fail(f"headless chromium hung {tries} times for {timeout_s:.0f} s on {html.name}; see {out.parent}")
 
 
-def _run_chromium(exe: str, html: Path, out: Path, budget_ms: int, timeout_s: float, profile: Path) -> int | None:
-    """One headless screenshot: chromium's exit status, or None if it hung for ``timeout_s`` (then killed)."""
-    cmd = [
+def capture(exe: str, html: Path, profile: Path, settle_ms: int, timeout_s: float, log_path: Path) -> bytes:
+    """One headless chromium: the PNG bytes of ``html``'s viewport, or :class:`BrowserHung` after ``timeout_s``."""
+    argv = [
         exe,
         "--headless",
         "--no-sandbox",
@@ -75,22 +84,98 @@ def _run_chromium(exe: str, html: Path, out: Path, budget_ms: int, timeout_s: fl
         "--disable-dev-shm-usage",
         "--host-resolver-rules=MAP * ~NOTFOUND",
         f"--user-data-dir={profile}",
-        "--window-size=800,600",
-        f"--virtual-time-budget={budget_ms}",
-        f"--timeout={int(max(timeout_s - 10, timeout_s / 2) * 1000)}",
-        f"--screenshot={out}",
-        html.resolve().as_uri(),
+        f"--window-size={WIDTH},{HEIGHT}",
+        "--remote-debugging-pipe",
+        "about:blank",
     ]
-    with open(out.parent / "chromium.log", "ab") as log:
-        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True)
+    log = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    browser_in, to_browser = _pipe_above_4()  # (read end, write end): chromium reads its fd 3 ...
+    from_browser, browser_out = _pipe_above_4()  # ... and writes its fd 4
+    actions = [
+        (os.POSIX_SPAWN_OPEN, 0, os.devnull, os.O_RDONLY, 0),
+        (os.POSIX_SPAWN_DUP2, log, 1),
+        (os.POSIX_SPAWN_DUP2, log, 2),
+        (os.POSIX_SPAWN_DUP2, browser_in, 3),
+        (os.POSIX_SPAWN_DUP2, browser_out, 4),
+    ]
+    try:
+        # posix_spawn, not a fork with a preexec function: safe in a process with threads (pytest, Ray, Drake)
+        pid = os.posix_spawn(exe, argv, os.environ, file_actions=actions, setpgroup=0)
+    finally:
+        os.close(browser_in)
+        os.close(browser_out)
+        os.close(log)
+    try:
+        cdp = _Pipe(to_browser, from_browser, time.monotonic() + timeout_s)
+        page = next(t for t in cdp.call("Target.getTargets")["targetInfos"] if t["type"] == "page")
+        session = cdp.call("Target.attachToTarget", {"targetId": page["targetId"], "flatten": True})["sessionId"]
+        metrics = {"width": WIDTH, "height": HEIGHT, "deviceScaleFactor": 1, "mobile": False}
+        cdp.call("Emulation.setDeviceMetricsOverride", metrics, session)
+        cdp.call("Page.enable", session=session)
+        cdp.call("Page.navigate", {"url": html.resolve().as_uri()}, session)
+        cdp.wait_event("Page.loadEventFired")
+        time.sleep(settle_ms / 1000)
+        return base64.b64decode(cdp.call("Page.captureScreenshot", {"format": "png"}, session)["data"])
+    finally:
         try:
-            return proc.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-            return None
-        finally:
-            try:
-                os.killpg(proc.pid, signal.SIGKILL)  # leftover helper processes
-            except ProcessLookupError:
-                pass
+            os.killpg(pid, signal.SIGKILL)  # the browser and its helper processes
+        except ProcessLookupError:
+            pass
+        os.waitpid(pid, 0)
+        os.close(to_browser)
+        os.close(from_browser)
+
+
+def _pipe_above_4() -> tuple[int, int]:
+    """A pipe (read end, write end) whose ends are not fds 0-4, so the spawn's dup2s onto 3 and 4 never meet
+    one of them (and a dup2 of an fd onto itself would keep its close-on-exec flag)."""
+    read, write = os.pipe()
+    keep = []
+    while min(read, write) <= 4:
+        keep += [read, write]
+        read, write = os.pipe()
+    for fd in keep:
+        os.close(fd)
+    return read, write  # close-on-exec, as os.pipe makes them: only the spawn's dup2 copies reach the browser
+
+
+class _Pipe:
+    """The DevTools protocol over chromium's pipe: JSON messages, each ended by a NUL byte."""
+
+    def __init__(self, write_fd: int, read_fd: int, deadline: float):
+        self.write_fd, self.read_fd, self.deadline = write_fd, read_fd, deadline
+        self.pending: list[dict] = []
+        self.buffer = b""
+        self.last_id = 0
+
+    def call(self, method: str, params: dict | None = None, session: str | None = None) -> dict:
+        self.last_id += 1
+        message = {"id": self.last_id, "method": method, "params": params or {}}
+        if session is not None:
+            message["sessionId"] = session
+        try:
+            os.write(self.write_fd, json.dumps(message).encode() + b"\0")
+        except BrokenPipeError as exc:
+            raise BrowserHung(f"chromium closed its pipe before {method}") from exc
+        wanted = self.last_id
+        reply = self._next(lambda m: m.get("id") == wanted, method)
+        if "error" in reply:
+            raise RuntimeError(f"chromium refused {method}: {reply['error']}")
+        return reply["result"]
+
+    def wait_event(self, method: str) -> dict:
+        return self._next(lambda m: m.get("method") == method, method)
+
+    def _next(self, wanted, what: str) -> dict:
+        while True:
+            for i, message in enumerate(self.pending):
+                if wanted(message):
+                    return self.pending.pop(i)
+            left = self.deadline - time.monotonic()
+            if left <= 0 or not select.select([self.read_fd], [], [], left)[0]:
+                raise BrowserHung(f"no answer to {what} in time")
+            chunk = os.read(self.read_fd, 1 << 20)
+            if not chunk:
+                raise BrowserHung(f"chromium closed its pipe waiting for {what}")
+            *complete, self.buffer = (self.buffer + chunk).split(b"\0")
+            self.pending += [json.loads(m) for m in complete]

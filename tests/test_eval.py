@@ -65,7 +65,7 @@ def test_ebeac_eval_table_video_and_replay(run_dir, tmp_path, capsys):
     assert html.lstrip().startswith("<!DOCTYPE html>")
     counts = scene_pixels(screenshot(replay, tmp_path / "shot.png"))
     if counts["table"] < 0.05 * counts["total"]:  # a loaded machine can outrun the page: one slower retry
-        counts = scene_pixels(screenshot(replay, tmp_path / "shot2.png", budget_ms=20000))
+        counts = scene_pixels(screenshot(replay, tmp_path / "shot2.png", settle_ms=8000))
     # an untrained policy may hide or push the cube, so only the table and the robot are required here
     assert counts["table"] > 0.05 * counts["total"] and counts["robot"] > 500, counts
 

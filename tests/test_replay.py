@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import os
+import time
+from pathlib import Path
+
 import gymnasium as gym
 import imageio.v2 as imageio
 import numpy as np
+import pytest
 
 import drake_env  # noqa: F401
 from drake_env.scripted import Expert
-from tests.browser import screenshot
+from tests.browser import REQUIRE_BROWSER_ENV, chromium, screenshot
 
 
 def scene_pixels(png) -> dict:
@@ -40,7 +45,7 @@ def test_html_replay_shows_the_scene_in_chromium(tmp_path):
     assert "ws://" not in text.split("<script")[0]  # no server needed
     counts = scene_pixels(screenshot(html, tmp_path / "shot.png"))
     if counts["table"] < 0.05 * counts["total"]:  # a loaded machine can outrun the page: one slower retry
-        counts = scene_pixels(screenshot(html, tmp_path / "shot2.png", budget_ms=20000))
+        counts = scene_pixels(screenshot(html, tmp_path / "shot2.png", settle_ms=8000))
     assert counts["table"] > 0.05 * counts["total"], counts
     assert counts["cube"] > 30, counts
     assert counts["robot"] > 500, counts
@@ -50,8 +55,34 @@ def test_blank_page_fails_the_pixel_check(tmp_path):
     """The pixel check can fail: a page without the scene has no table or cube pixels."""
     html = tmp_path / "blank.html"
     html.write_text("<!DOCTYPE html><html><body style='background:#ddd'>nothing</body></html>")
-    counts = scene_pixels(screenshot(html, tmp_path / "shot.png", budget_ms=500))
+    counts = scene_pixels(screenshot(html, tmp_path / "shot.png", settle_ms=0))
     assert counts["table"] < 100 and counts["cube"] < 30
+
+
+def test_a_page_that_never_loads_is_killed_and_fails_when_the_browser_is_required(tmp_path, monkeypatch):
+    """The screenshot helper cannot hang the suite: a page whose script never ends is given up after its time on
+    each try, its browser killed, and the check fails (with the browser required) rather than passing or waiting."""
+    if chromium() is None and os.environ.get(REQUIRE_BROWSER_ENV, "") in ("", "0"):
+        pytest.skip("chromium not found: install it with `apt-get install chromium` to run the browser checks")
+    html = tmp_path / "busy.html"
+    html.write_text("<!DOCTYPE html><html><body><script>while (true) {}</script></body></html>")
+    monkeypatch.setenv(REQUIRE_BROWSER_ENV, "1")
+    start = time.monotonic()
+    with pytest.raises(pytest.fail.Exception, match="hung 2 times for 5 s on busy.html"):
+        screenshot(html, tmp_path / "shot.png", timeout_s=5, tries=2)
+    assert time.monotonic() - start < 30
+    assert not (tmp_path / "shot.png").exists()
+    profiles = [str(tmp_path / f"chromium-profile-shot-{k}") for k in (0, 1)]
+    assert all(Path(p).is_dir() for p in profiles)  # both tries started a browser
+    left = [pid for pid in os.listdir("/proc") if pid.isdigit() and any(p in _cmdline(pid) for p in profiles)]
+    assert left == [], "a killed browser left processes behind"
+
+
+def _cmdline(pid: str) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
+    except OSError:
+        return ""
 
 
 def test_a_closed_recording_env_survives_garbage_collection_on_another_thread():

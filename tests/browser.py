@@ -51,25 +51,30 @@ def screenshot(html: Path, out: Path, settle_ms: int = 2000, timeout_s: float = 
 
     Without chromium the calling test is skipped with a one-line reason saying how to install it. Every host name
     resolves to "not found" at once (``--host-resolver-rules``), so a CDN link inside a page fails fast instead
-    of waiting on DNS. The browser runs in its own process group, killed whole when done or after ``timeout_s``,
-    and started again with a fresh profile, up to ``tries`` times; if every try hangs, the calling test is
-    skipped with the reason. With ``EBEAC_REQUIRE_BROWSER=1`` both cases fail instead.
+    of waiting on DNS. The browser runs in its own process group, killed when done or after ``timeout_s``, and
+    is started again with a fresh profile, up to ``tries`` times; if every try hangs, the calling test is skipped
+    with the reason. With ``EBEAC_REQUIRE_BROWSER=1`` both cases fail instead.
     """
     exe = chromium()
     if exe is None:
         _skip_or_fail("chromium not found: install it with `apt-get install chromium` to run the browser checks")
+    reason = ""
     for attempt in range(tries):
         profile = out.parent / f"chromium-profile-{out.stem}-{attempt}"
         try:
             out.write_bytes(capture(exe, html, profile, settle_ms, timeout_s, out.parent / "chromium.log"))
             return out
-        except BrowserHung:
-            continue
-    _skip_or_fail(f"headless chromium hung {tries} times for {timeout_s:.0f} s on {html.name}; see {out.parent}")
+        except BrowserHung as exc:
+            reason = str(exc)
+    _skip_or_fail(
+        f"headless chromium hung {tries} times for {timeout_s:.0f} s on {html.name} (last: {reason}); see {out.parent}"
+    )
 
 
 def capture(exe: str, html: Path, profile: Path, settle_ms: int, timeout_s: float, log_path: Path) -> bytes:
-    """One headless chromium: the PNG bytes of ``html``'s viewport, or :class:`BrowserHung` after ``timeout_s``."""
+    """One headless chromium: the PNG bytes of ``html``'s viewport, taken ``settle_ms`` after the load event of
+    its navigation; :class:`BrowserHung` if the browser takes longer than ``timeout_s`` in all (the settle
+    excluded). A navigation chromium reports failed (a missing file) raises ``RuntimeError``."""
     argv = [
         exe,
         "--headless",
@@ -88,54 +93,73 @@ def capture(exe: str, html: Path, profile: Path, settle_ms: int, timeout_s: floa
         "--remote-debugging-pipe",
         "about:blank",
     ]
-    log = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
-    browser_in, to_browser = _pipe_above_4()  # (read end, write end): chromium reads its fd 3 ...
-    from_browser, browser_out = _pipe_above_4()  # ... and writes its fd 4
-    actions = [
-        (os.POSIX_SPAWN_OPEN, 0, os.devnull, os.O_RDONLY, 0),
-        (os.POSIX_SPAWN_DUP2, log, 1),
-        (os.POSIX_SPAWN_DUP2, log, 2),
-        (os.POSIX_SPAWN_DUP2, browser_in, 3),
-        (os.POSIX_SPAWN_DUP2, browser_out, 4),
-    ]
+    fds: list[int] = []  # every fd opened here, closed on every path
+    pid = None
     try:
+        log = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+        fds.append(log)
+        browser_in, to_browser = _pipe_above_4(fds)  # (read end, write end): chromium reads its fd 3 ...
+        from_browser, browser_out = _pipe_above_4(fds)  # ... and writes its fd 4
+        actions = [
+            (os.POSIX_SPAWN_OPEN, 0, os.devnull, os.O_RDONLY, 0),
+            (os.POSIX_SPAWN_DUP2, log, 1),
+            (os.POSIX_SPAWN_DUP2, log, 2),
+            (os.POSIX_SPAWN_DUP2, browser_in, 3),
+            (os.POSIX_SPAWN_DUP2, browser_out, 4),
+        ]
         # posix_spawn, not a fork with a preexec function: safe in a process with threads (pytest, Ray, Drake)
         pid = os.posix_spawn(exe, argv, os.environ, file_actions=actions, setpgroup=0)
-    finally:
-        os.close(browser_in)
-        os.close(browser_out)
-        os.close(log)
-    try:
+        for fd in (browser_in, browser_out, log):  # the browser's copies; EOF on our read end if it dies
+            os.close(fd)
+            fds.remove(fd)
         cdp = _Pipe(to_browser, from_browser, time.monotonic() + timeout_s)
-        page = next(t for t in cdp.call("Target.getTargets")["targetInfos"] if t["type"] == "page")
+        targets = cdp.call("Target.getTargets")["targetInfos"]
+        page = next((t for t in targets if t["type"] == "page"), None)
+        if page is None:
+            raise BrowserHung("chromium has no page to attach to")
         session = cdp.call("Target.attachToTarget", {"targetId": page["targetId"], "flatten": True})["sessionId"]
         metrics = {"width": WIDTH, "height": HEIGHT, "deviceScaleFactor": 1, "mobile": False}
         cdp.call("Emulation.setDeviceMetricsOverride", metrics, session)
         cdp.call("Page.enable", session=session)
-        cdp.call("Page.navigate", {"url": html.resolve().as_uri()}, session)
-        cdp.wait_event("Page.loadEventFired")
+        cdp.call("Page.setLifecycleEventsEnabled", {"enabled": True}, session)
+        navigation = cdp.call("Page.navigate", {"url": html.resolve().as_uri()}, session)
+        if navigation.get("errorText"):
+            raise RuntimeError(f"chromium could not open {html}: {navigation['errorText']}")
+        loader = navigation.get("loaderId")
+        cdp.wait_event(  # the load event of this navigation, not a late one of about:blank's
+            "Page.lifecycleEvent", lambda p: p.get("name") == "load" and p.get("loaderId") == loader
+        )
         time.sleep(settle_ms / 1000)
+        cdp.deadline += settle_ms / 1000
         return base64.b64decode(cdp.call("Page.captureScreenshot", {"format": "png"}, session)["data"])
     finally:
-        try:
-            os.killpg(pid, signal.SIGKILL)  # the browser and its helper processes
-        except ProcessLookupError:
-            pass
-        os.waitpid(pid, 0)
-        os.close(to_browser)
-        os.close(from_browser)
+        for fd in fds:
+            os.close(fd)
+        if pid is not None:
+            try:
+                # the browser and its helpers (chromium's crash handler starts its own session and exits by itself)
+                os.killpg(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            try:
+                os.waitpid(pid, 0)
+            except ChildProcessError:  # already reaped (SIGCHLD ignored)
+                pass
 
 
-def _pipe_above_4() -> tuple[int, int]:
-    """A pipe (read end, write end) whose ends are not fds 0-4, so the spawn's dup2s onto 3 and 4 never meet
-    one of them (and a dup2 of an fd onto itself would keep its close-on-exec flag)."""
-    read, write = os.pipe()
-    keep = []
-    while min(read, write) <= 4:
-        keep += [read, write]
+def _pipe_above_4(fds: list[int]) -> tuple[int, int]:
+    """A pipe (read end, write end), added to ``fds``, whose ends are not fds 0-4, so the spawn's dup2s onto 3
+    and 4 never overwrite one of them before it is copied."""
+    keep: list[int] = []
+    try:
         read, write = os.pipe()
-    for fd in keep:
-        os.close(fd)
+        while min(read, write) <= 4:
+            keep += [read, write]
+            read, write = os.pipe()
+    finally:
+        for fd in keep:
+            os.close(fd)
+    fds += [read, write]
     return read, write  # close-on-exec, as os.pipe makes them: only the spawn's dup2 copies reach the browser
 
 
@@ -163,8 +187,8 @@ class _Pipe:
             raise RuntimeError(f"chromium refused {method}: {reply['error']}")
         return reply["result"]
 
-    def wait_event(self, method: str) -> dict:
-        return self._next(lambda m: m.get("method") == method, method)
+    def wait_event(self, method: str, wanted=lambda params: True) -> dict:
+        return self._next(lambda m: m.get("method") == method and wanted(m.get("params", {})), method)
 
     def _next(self, wanted, what: str) -> dict:
         while True:

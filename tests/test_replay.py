@@ -59,6 +59,12 @@ def test_blank_page_fails_the_pixel_check(tmp_path):
     assert counts["table"] < 100 and counts["cube"] < 30
 
 
+def test_a_missing_page_is_an_error_not_a_screenshot_of_chromiums_error_page(tmp_path):
+    with pytest.raises(RuntimeError, match="could not open"):
+        screenshot(tmp_path / "missing.html", tmp_path / "shot.png", settle_ms=0)
+    assert not (tmp_path / "shot.png").exists()
+
+
 def test_a_page_that_never_loads_is_killed_and_fails_when_the_browser_is_required(tmp_path, monkeypatch):
     """The screenshot helper cannot hang the suite: a page whose script never ends is given up after its time on
     each try, its browser killed, and the check fails (with the browser required) rather than passing or waiting."""

@@ -24,6 +24,7 @@ REQUIRE_BROWSER_ENV = "EBEAC_REQUIRE_BROWSER"
 """Set to 1 (``.ci/run`` does) and a missing or hanging chromium fails the browser checks instead of skipping them."""
 
 WIDTH, HEIGHT = 800, 600
+NO_CHROMIUM = "chromium not found: install it with `apt-get install chromium` to run the browser checks"
 
 
 class BrowserHung(Exception):
@@ -38,7 +39,8 @@ def chromium() -> str | None:
     return None
 
 
-def _skip_or_fail(message: str) -> NoReturn:
+def skip_or_fail(message: str) -> NoReturn:
+    """Skip the calling test with ``message``, or fail it when ``EBEAC_REQUIRE_BROWSER=1``."""
     import pytest
 
     if os.environ.get(REQUIRE_BROWSER_ENV, "") not in ("", "0"):
@@ -57,7 +59,7 @@ def screenshot(html: Path, out: Path, settle_ms: int = 2000, timeout_s: float = 
     """
     exe = chromium()
     if exe is None:
-        _skip_or_fail("chromium not found: install it with `apt-get install chromium` to run the browser checks")
+        skip_or_fail(NO_CHROMIUM)
     reason = ""
     for attempt in range(tries):
         profile = out.parent / f"chromium-profile-{out.stem}-{attempt}"
@@ -66,7 +68,7 @@ def screenshot(html: Path, out: Path, settle_ms: int = 2000, timeout_s: float = 
             return out
         except BrowserHung as exc:
             reason = str(exc)
-    _skip_or_fail(
+    skip_or_fail(
         f"headless chromium hung {tries} times for {timeout_s:.0f} s on {html.name} (last: {reason}); see {out.parent}"
     )
 

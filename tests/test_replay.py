@@ -13,7 +13,7 @@ import pytest
 
 import drake_env  # noqa: F401
 from drake_env.scripted import Expert
-from tests.browser import REQUIRE_BROWSER_ENV, chromium, screenshot
+from tests.browser import NO_CHROMIUM, REQUIRE_BROWSER_ENV, chromium, screenshot, skip_or_fail
 
 
 def scene_pixels(png) -> dict:
@@ -68,8 +68,8 @@ def test_a_missing_page_is_an_error_not_a_screenshot_of_chromiums_error_page(tmp
 def test_a_page_that_never_loads_is_killed_and_fails_when_the_browser_is_required(tmp_path, monkeypatch):
     """The screenshot helper cannot hang the suite: a page whose script never ends is given up after its time on
     each try, its browser killed, and the check fails (with the browser required) rather than passing or waiting."""
-    if chromium() is None and os.environ.get(REQUIRE_BROWSER_ENV, "") in ("", "0"):
-        pytest.skip("chromium not found: install it with `apt-get install chromium` to run the browser checks")
+    if chromium() is None:
+        skip_or_fail(NO_CHROMIUM)
     html = tmp_path / "busy.html"
     html.write_text("<!DOCTYPE html><html><body><script>while (true) {}</script></body></html>")
     monkeypatch.setenv(REQUIRE_BROWSER_ENV, "1")
@@ -80,8 +80,16 @@ def test_a_page_that_never_loads_is_killed_and_fails_when_the_browser_is_require
     assert not (tmp_path / "shot.png").exists()
     profiles = [str(tmp_path / f"chromium-profile-shot-{k}") for k in (0, 1)]
     assert all(Path(p).is_dir() for p in profiles)  # both tries started a browser
-    left = [pid for pid in os.listdir("/proc") if pid.isdigit() and any(p in _cmdline(pid) for p in profiles)]
-    assert left == [], "a killed browser left processes behind"
+    # chromium's crash handler leaves the process group and exits by itself within a few seconds: wait for it;
+    # a browser that was not killed keeps running its page's endless script
+    deadline = time.monotonic() + 10
+    while (left := _processes_naming(profiles)) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert left == [], f"a killed browser left processes behind: {left}"
+
+
+def _processes_naming(needles: list[str]) -> list[str]:
+    return [pid for pid in os.listdir("/proc") if pid.isdigit() and any(n in _cmdline(pid) for n in needles)]
 
 
 def _cmdline(pid: str) -> str:

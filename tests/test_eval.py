@@ -181,9 +181,9 @@ def test_evaluation_under_the_runs_numerics_reproduces_its_own_final_evaluation(
     """A run trained with bf16 matmul inputs: evaluated again under run_numerics (ebeac-eval's setting: the run's
     thread count and matmul precision), its final checkpoint returns exactly what its last metrics row holds; in
     float32 it does not where the CPU has bf16 hardware (so the setting matters), and it does, bit for bit, where medium
-    changes no matmul (AVX2-only EPYC); where medium picks another float32 kernel (AVX512-BF16 EPYC) each action on
-    the states of an evaluation agrees to float32 rounding; the process's torch settings come back afterwards;
-    ebeac-eval prints the same."""
+    changes no matmul (AVX2-only EPYC); where medium picks another float32 kernel (AVX512-BF16 EPYC), each action on
+    the states of an evaluation episode agrees within 1e-4, far below bf16's rounding; the process's torch settings
+    come back afterwards; ebeac-eval prints the same."""
     import csv
 
     import torch
@@ -204,9 +204,14 @@ def test_evaluation_under_the_runs_numerics_reproduces_its_own_final_evaluation(
     policy = load_agent(run)
     env = make_env(cfg.env_id, cfg.effective_heuristics)
     base = cfg.seed + cfg.eval_seed_offset
-    with run_numerics(policy.config):
-        again = evaluate_policy(policy, env, 3, base)
-    float32 = evaluate_policy(policy, env, 3, base)
+    try:
+        with run_numerics(policy.config):
+            again = evaluate_policy(policy, env, 3, base)
+        float32 = evaluate_policy(policy, env, 3, base)
+        states = []  # the observations π_s acts on in its first float32 evaluation episode, reset's included
+        run_episode(env, lambda o: (states.append(o), policy.act(o))[1], base)
+    finally:
+        env.close()
     for name in ("pi_s", "pi_z"):
         assert again[name].mean_return == float(last[f"eval_{name}_return"])
     differs = any(float32[n].mean_return != again[n].mean_return for n in ("pi_s", "pi_z"))
@@ -214,19 +219,17 @@ def test_evaluation_under_the_runs_numerics_reproduces_its_own_final_evaluation(
         assert differs, "bf16 matmul inputs changed no return: the run's precision was not in effect"
     elif medium_matmul_effect() == 0.0:  # medium is float32 itself here, so float32 must give the same returns
         assert not differs, f"medium and float32 disagree on {cpu_name()}, where medium changes no matmul"
-    else:  # medium picks another float32 kernel here: each action agrees to float32 rounding. The returns need not:
-        # 100 steps of contact dynamics can carry a 1e-7 change of one action into a different episode (seen on an
-        # AMD EPYC of family 26: 0.51 on a return of 20.7), so the actions on the states an evaluation visits are
-        # compared, each computed once under the run's numerics and once in float32
-        states = []
-        run_episode(env, lambda o: policy.act(o), base, lambda _e, o, _r, _i: states.append(o))
+    else:  # medium picks another float32 kernel here: each action agrees within 1e-4 (float32 rounding gives about
+        # 3e-7 here, the weights rounded to bf16 about 4e-3; actions lie in [-1, 1]). The returns need not agree: 100
+        # steps of contact dynamics can carry a change of that size into a different episode (seen on an AMD EPYC of
+        # family 26: 0.51 on a return of 20.7). So both policies' actions on those states are compared, each
+        # computed once under the run's numerics and once in float32
         for n in ("pi_s", "pi_z"):
             with run_numerics(policy.config):
                 medium = np.array([policy.act(o, True, n) for o in states])
             exact = np.array([policy.act(o, True, n) for o in states])
             gap = float(np.abs(medium - exact).max())
-            assert gap <= 1e-4 * max(1.0, float(np.abs(exact).max())), (n, gap, cpu_name())
-    env.close()
+            assert gap <= 1e-4, (n, gap, cpu_name())
     assert torch.get_float32_matmul_precision() == "highest"
     assert eval_main([str(run), "--episodes", "3"]) == 0
     rows = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()[1:]}

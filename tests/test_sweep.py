@@ -18,6 +18,7 @@ from ebeac.analysis.cli import plot_main, report_main
 from ebeac.analysis.curves import episodes_to_reach
 from ebeac.analysis.runs import Run
 from ebeac.analysis.stats import iqm
+from ebeac.run.sweep import KILLED_NOTE, _killed
 from ebeac.run.sweep_cli import main as sweep_main
 from ebeac.run.trainer import Trainer
 
@@ -74,7 +75,14 @@ def test_max_trials_runs_only_the_first_unfinished_trials(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
+@pytest.mark.parametrize("target", ["group", "driver"])
+def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys, target):
+    """SIGTERM mid-sweep, then the same command again: every trial ends finished, with each evaluation once.
+
+    To the driver alone (``kill PID``) the trial that is training always writes a checkpoint at its step. To the whole
+    process group (``kill -- -PGID``, as a scheduler's stop or Ctrl-C sends it) the signal also reaches the local Ray
+    instance's raylet, which may SIGKILL the trial's worker first (seen on a fast CPU): then the sweep records the
+    trial "interrupted" with the killed note, and it goes on from its last checkpoint. Either way the rerun is exact."""
     sweep_dir = tmp_path / "sweep"
     args = _args(sweep_dir)
     proc = subprocess.Popen(
@@ -94,9 +102,10 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
                 break
         else:
             pytest.fail("the first sweep run never got one trial finished and one part-way")
-        # SIGTERM to the sweep's whole process group, as a scheduler's stop or `kill -- -PGID` sends it: each trial
-        # gets it from the group and again from the driver's cancel, and still checkpoints at its step
-        os.killpg(proc.pid, signal.SIGTERM)
+        if target == "group":
+            os.killpg(proc.pid, signal.SIGTERM)
+        else:  # the driver stops its trials by ray.cancel, and shuts Ray down after they have written their checkpoints
+            os.kill(proc.pid, signal.SIGTERM)
         code = proc.wait(timeout=180)
     finally:
         try:
@@ -107,13 +116,19 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
     assert code == 143, log[-2000:]
     assert "Traceback" not in log and "run the same command again to resume" in log, log[-2000:]
     first = _statuses(sweep_dir)
-    # The trial that was training wrote a checkpoint at the step it stopped at, and said so.
+    # The trial that was training wrote a checkpoint at the step it stopped at and said so, or (the group's signal
+    # only) its worker was killed first and the sweep said that; nothing is left marked "running".
+    assert "running" not in first.values(), first
     stopped = {
         n: json.loads((sweep_dir / n / "trial.json").read_text()) for n, s in first.items() if s == "interrupted"
     }  # noqa: E501
     assert stopped, first
     for name, record in stopped.items():
         state = torch.load(sweep_dir / name / "checkpoints" / "state.pt", weights_only=False)
+        if target == "group" and "env_steps" not in record:
+            assert record["note"] == KILLED_NOTE and state["meta"]["env_steps"] > 0, (name, record)
+            assert f"trial {name} {KILLED_NOTE}" in log
+            continue
         assert state["meta"]["env_steps"] == record["env_steps"] > 0, (name, record)
         assert f"trial {name} interrupted at env_steps={record['env_steps']}" in log
     finished_first = {n for n, s in first.items() if s == "finished"}
@@ -142,6 +157,25 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys):
     assert plot_main([str(sweep_dir), "--out", str(report)]) == 0
     for png in ("fig2.png", "fig3.png"):
         assert (report / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (report / png).stat().st_size > 10_000
+
+
+def test_a_trial_left_running_by_a_stopped_sweep_is_recorded_interrupted_unless_it_still_trains(tmp_path):
+    """A trial whose worker was killed (its lock free) is recorded "interrupted" with the killed note; one whose lock a
+    process still holds keeps its record, untouched."""
+    from ebeac.run.rundir import RunDirLock
+
+    run_dir = tmp_path / "trial"
+    run_dir.mkdir()
+    running = {"status": "running"}
+    (run_dir / "trial.json").write_text(json.dumps(running))
+    held = RunDirLock(run_dir)
+    try:
+        assert _killed(run_dir, running) == running
+        assert json.loads((run_dir / "trial.json").read_text()) == running
+    finally:
+        held.release()
+    assert _killed(run_dir, running) == {"status": "interrupted", "note": KILLED_NOTE}
+    assert json.loads((run_dir / "trial.json").read_text()) == {"status": "interrupted", "note": KILLED_NOTE}
 
 
 def test_an_env_the_algorithm_cannot_use_stops_the_sweep_before_it_starts(tmp_path, capsys):

@@ -246,7 +246,9 @@ def run_sweep(
         # Ask the running trials to stop: ray.cancel raises the interrupt in each task's worker, where the trainer
         # (ebeac.interrupt) writes a checkpoint at its current step and the trial records "interrupted". Trials not
         # started yet are dropped. One still running after STOP_GRACE_S is killed (it loses the segment since its
-        # last checkpoint, as a dead worker would).
+        # last checkpoint, as a dead worker would). A signal sent to the sweep's whole process group (Ctrl-C,
+        # `kill -- -PGID`) also reaches the local Ray instance's raylet, which may kill the workers (SIGKILL, at
+        # once) before they write that checkpoint: such a trial is recorded here (_killed).
         for future in pending:
             ray.cancel(future, force=False)
         _, late = ray.wait(pending, num_returns=len(pending), timeout=STOP_GRACE_S)
@@ -254,7 +256,10 @@ def run_sweep(
             ray.cancel(future, force=True)
         for future in pending:
             name = futures[future]
-            results[name] = _read_record(sweep_dir / name) or {"status": "interrupted"}
+            record = _read_record(sweep_dir / name)
+            if record is not None and record.get("status") == "running":
+                record = _killed(sweep_dir / name, record)
+            results[name] = record or {"status": "interrupted"}
         raise
     finally:
         ray.shutdown()
@@ -283,6 +288,27 @@ cancelled by a stopped sweep (Ray never retries a cancelled task)."""
 
 STOP_GRACE_S = 120.0
 """Seconds an interrupted sweep waits for its running trials to write their checkpoints before killing them."""
+
+
+KILLED_NOTE = "was killed before it could write a checkpoint at its step; rerun to go on from its last checkpoint"
+"""The note of a trial that a stopped sweep finds still marked "running": its worker was killed, not stopped."""
+
+
+def _killed(run_dir: Path, record: dict[str, Any]) -> dict[str, Any]:
+    """A trial still marked "running" after its sweep was stopped: record it "interrupted" (its last checkpoint is
+    intact, and a rerun goes on from there exactly), unless a process still holds its lock (then ``record``)."""
+    from ebeac.run.rundir import RunDirInUse, RunDirLock
+
+    try:
+        lock = RunDirLock(run_dir)
+    except RunDirInUse:  # still training somewhere (a late worker): its own record will follow
+        return record
+    try:
+        killed = {"status": "interrupted", "note": KILLED_NOTE}
+        files.write_json(run_dir / STATUS_FILE, killed)
+    finally:
+        lock.release()
+    return killed
 
 
 def _read_record(run_dir: Path) -> dict[str, Any] | None:

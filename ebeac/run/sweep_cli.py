@@ -232,6 +232,8 @@ def _run(args: argparse.Namespace) -> int:
             record = results[name]
             if record.get("status") == "interrupted" and "env_steps" in record:
                 print(f"ebeac-sweep: trial {name} interrupted at env_steps={record['env_steps']}", file=sys.stderr)
+            elif record.get("status") == "interrupted" and "note" in record:
+                print(f"ebeac-sweep: trial {name} {record['note']}", file=sys.stderr)
         print("ebeac-sweep: interrupted; run the same command again to resume", file=sys.stderr)
         return 128 + int(getattr(exc, "signum", _RECEIVED[-1] if _RECEIVED else signal.SIGINT))
     failed = sorted(n for n, r in results.items() if r["status"] == "failed" and not r.get("not_run"))

@@ -80,9 +80,9 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys, target):
     """SIGTERM mid-sweep, then the same command again: every trial ends finished, with each evaluation once.
 
     To the driver alone (``kill PID``) the trial that is training always writes a checkpoint at its step. To the whole
-    process group (``kill -- -PGID``, as a scheduler's stop or Ctrl-C sends it) the signal also reaches the local Ray
-    instance's raylet, which may SIGKILL the trial's worker first (seen on a fast CPU): then the sweep records the
-    trial "interrupted" with the killed note, and it goes on from its last checkpoint. Either way the rerun is exact."""
+    process group (``kill -- -PGID``, as a scheduler's stop sends it) the signal also reaches the local Ray instance's
+    raylet, which may SIGKILL the trial's worker first (seen on a fast CPU): then the sweep records the trial
+    "interrupted" with the killed note, and it goes on from its last checkpoint. Either way the rerun is exact."""
     sweep_dir = tmp_path / "sweep"
     args = _args(sweep_dir)
     proc = subprocess.Popen(
@@ -97,7 +97,9 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys, target):
         while time.time() < deadline:
             time.sleep(0.5)
             st = _statuses(sweep_dir) if sweep_dir.exists() else {}
-            partial = [n for n, s in st.items() if s == "running" and (sweep_dir / n / "checkpoints").exists()]
+            partial = [
+                n for n, s in st.items() if s == "running" and (sweep_dir / n / "checkpoints" / "state.pt").exists()
+            ]
             if "finished" in st.values() and partial:
                 break
         else:
@@ -160,22 +162,32 @@ def test_sweep_interrupted_and_resumed_then_reported(tmp_path, capsys, target):
 
 
 def test_a_trial_left_running_by_a_stopped_sweep_is_recorded_interrupted_unless_it_still_trains(tmp_path):
-    """A trial whose worker was killed (its lock free) is recorded "interrupted" with the killed note; one whose lock a
-    process still holds keeps its record, untouched."""
+    """A trial this sweep started whose worker was killed (its lock free, its record still "running") is recorded
+    "interrupted" with the killed note. Left as they are: one whose lock a process still holds, one whose worker
+    wrote its own record meanwhile, one whose record is older than the sweep, and a folder that is gone."""
     from ebeac.run.rundir import RunDirLock
 
     run_dir = tmp_path / "trial"
     run_dir.mkdir()
     running = {"status": "running"}
     (run_dir / "trial.json").write_text(json.dumps(running))
+    since = (run_dir / "trial.json").stat().st_mtime
     held = RunDirLock(run_dir)
     try:
-        assert _killed(run_dir, running) == running
+        assert _killed(run_dir, since) == running
         assert json.loads((run_dir / "trial.json").read_text()) == running
     finally:
         held.release()
-    assert _killed(run_dir, running) == {"status": "interrupted", "note": KILLED_NOTE}
-    assert json.loads((run_dir / "trial.json").read_text()) == {"status": "interrupted", "note": KILLED_NOTE}
+    assert _killed(run_dir, since + 60) == running  # written before this sweep started: an earlier sweep's
+    assert json.loads((run_dir / "trial.json").read_text()) == running
+    killed = {"status": "interrupted", "note": KILLED_NOTE}
+    assert _killed(run_dir, since) == killed
+    assert json.loads((run_dir / "trial.json").read_text()) == killed
+    finished = {"status": "finished", "final": {"env_steps": 300}}
+    (run_dir / "trial.json").write_text(json.dumps(finished))  # the worker's own record, written before it let go
+    assert _killed(run_dir, since) == finished
+    assert json.loads((run_dir / "trial.json").read_text()) == finished
+    assert _killed(tmp_path / "gone", since) is None and not (tmp_path / "gone").exists()
 
 
 def test_an_env_the_algorithm_cannot_use_stops_the_sweep_before_it_starts(tmp_path, capsys):

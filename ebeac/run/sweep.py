@@ -223,6 +223,7 @@ def run_sweep(
     import ray
 
     handlers = _signal_handlers()
+    started = time.time()  # a trial whose record is older than this did not run in this sweep
     _init_ray(address)
     _restore_signal_handlers(handlers)  # ray.init sets its own SIGTERM handler (sys.exit), over main()'s
     remote = ray.remote(num_cpus=spec.cpus_per_trial, max_retries=TRIAL_MAX_RETRIES, retry_exceptions=False)(run_trial)
@@ -246,19 +247,21 @@ def run_sweep(
         # Ask the running trials to stop: ray.cancel raises the interrupt in each task's worker, where the trainer
         # (ebeac.interrupt) writes a checkpoint at its current step and the trial records "interrupted". Trials not
         # started yet are dropped. One still running after STOP_GRACE_S is killed (it loses the segment since its
-        # last checkpoint, as a dead worker would). A signal sent to the sweep's whole process group (Ctrl-C,
-        # `kill -- -PGID`) also reaches the local Ray instance's raylet, which may kill the workers (SIGKILL, at
-        # once) before they write that checkpoint: such a trial is recorded here (_killed).
+        # last checkpoint, as a dead worker would). A SIGTERM sent to the sweep's whole process group (`kill --
+        # -PGID`) also reaches the local Ray instance's raylet, which may kill the workers (SIGKILL, at once) before
+        # they write that checkpoint. A trial left marked "running" by this sweep is recorded here (_killed).
         for future in pending:
             ray.cancel(future, force=False)
         _, late = ray.wait(pending, num_returns=len(pending), timeout=STOP_GRACE_S)
         for future in late:
             ray.cancel(future, force=True)
+        if late:  # a forced cancel returns before the worker has died: give it time to let go of its trial
+            ray.wait(late, num_returns=len(late), timeout=KILL_WAIT_S)
         for future in pending:
             name = futures[future]
             record = _read_record(sweep_dir / name)
             if record is not None and record.get("status") == "running":
-                record = _killed(sweep_dir / name, record)
+                record = _killed(sweep_dir / name, started)
             results[name] = record or {"status": "interrupted"}
         raise
     finally:
@@ -290,25 +293,42 @@ STOP_GRACE_S = 120.0
 """Seconds an interrupted sweep waits for its running trials to write their checkpoints before killing them."""
 
 
-KILLED_NOTE = "was killed before it could write a checkpoint at its step; rerun to go on from its last checkpoint"
+KILLED_NOTE = (
+    "was stopped before it could write a checkpoint at its step (its worker killed); rerun to go on from its last "
+    "checkpoint, or from the start if it had none"
+)
 """The note of a trial that a stopped sweep finds still marked "running": its worker was killed, not stopped."""
 
+KILL_WAIT_S = 30.0
+"""Seconds a stopped sweep waits, after a forced cancel, for the killed workers to exit."""
 
-def _killed(run_dir: Path, record: dict[str, Any]) -> dict[str, Any]:
-    """A trial still marked "running" after its sweep was stopped: record it "interrupted" (its last checkpoint is
-    intact, and a rerun goes on from there exactly), unless a process still holds its lock (then ``record``)."""
+
+def _killed(run_dir: Path, since: float) -> dict[str, Any] | None:
+    """The record of a trial that a stopped sweep finds marked "running": if no process holds its lock, the record
+    was written by this sweep (at or after ``since``) and still says "running" when read under the lock, the trial's
+    worker was killed, so it is recorded "interrupted" with :data:`KILLED_NOTE` (its last checkpoint is intact, and a
+    rerun goes on from there exactly). Otherwise the record as it is: a worker that still trains, or one that wrote
+    its own record meanwhile, or a record left by an earlier sweep, is not touched."""
     from ebeac.run.rundir import RunDirInUse, RunDirLock
 
+    path = run_dir / STATUS_FILE
     try:
+        if path.stat().st_mtime < since:  # not run by this sweep
+            return _read_record(run_dir)
         lock = RunDirLock(run_dir)
-    except RunDirInUse:  # still training somewhere (a late worker): its own record will follow
-        return record
+    except FileNotFoundError:  # moved away meanwhile (a trial started again): nothing to record
+        return None
+    except RunDirInUse:  # still training somewhere
+        return _read_record(run_dir)
     try:
-        killed = {"status": "interrupted", "note": KILLED_NOTE}
-        files.write_json(run_dir / STATUS_FILE, killed)
+        record = _read_record(run_dir)
+        if lock.fd is None or record is None or record.get("status") != "running":
+            return record  # no lock to trust here, or the worker wrote its own record before it let go
+        record = {"status": "interrupted", "note": KILLED_NOTE}
+        files.write_json(path, record)
     finally:
         lock.release()
-    return killed
+    return record
 
 
 def _read_record(run_dir: Path) -> dict[str, Any] | None:

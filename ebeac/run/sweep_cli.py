@@ -17,7 +17,7 @@ from typing import Any
 from ebeac.algos import registry
 from ebeac.errors import OneLineParser
 from ebeac.rollout.envs import check_env_pair
-from ebeac.run.sweep import run_sweep
+from ebeac.run.sweep import KILLED_NOTE, run_sweep
 from ebeac.run.sweep_grid import SweepSpec, check_existing, committed_finished, grid
 
 
@@ -232,8 +232,8 @@ def _run(args: argparse.Namespace) -> int:
             record = results[name]
             if record.get("status") == "interrupted" and "env_steps" in record:
                 print(f"ebeac-sweep: trial {name} interrupted at env_steps={record['env_steps']}", file=sys.stderr)
-            elif record.get("status") == "interrupted" and "note" in record:
-                print(f"ebeac-sweep: trial {name} {record['note']}", file=sys.stderr)
+            elif record.get("status") == "interrupted" and record.get("note") == KILLED_NOTE:
+                print(f"ebeac-sweep: trial {name} {KILLED_NOTE}", file=sys.stderr)
         print("ebeac-sweep: interrupted; run the same command again to resume", file=sys.stderr)
         return 128 + int(getattr(exc, "signum", _RECEIVED[-1] if _RECEIVED else signal.SIGINT))
     failed = sorted(n for n, r in results.items() if r["status"] == "failed" and not r.get("not_run"))

@@ -80,11 +80,11 @@ class StopRequest:
 
     Only the main thread can install signal handlers; elsewhere (a trainer in a thread) it installs nothing and
     :attr:`signum` stays None. The previous handlers come back on exit. A signal that arrives while a stop is already
-    requested raises :class:`StopNow` at once, unless ``escalate`` is False: a sweep's trial can be told to stop more
-    than once (by the driver's ``ray.cancel``, which Ray delivers as SIGINT, and by the local raylet's SIGTERM when
-    the sweep's whole process group got the signal; Ray workers run in process groups of their own, so the group's
-    signal itself does not reach them), and its driver escalates on its own (a forced cancel after
-    ``STOP_GRACE_S``).
+    requested raises :class:`StopNow` at once, unless ``escalate`` is False: a sweep's trial is stopped by the driver's
+    ``ray.cancel`` (Ray interrupts the worker's main thread, which arrives as SIGINT), and its driver escalates on its
+    own (a forced cancel after ``STOP_GRACE_S``). Ray workers run in process groups of their own, so a signal to the
+    sweep's process group does not reach them; it reaches the local raylet, which sends each worker SIGTERM and
+    SIGKILL at once, before the trainer can act on the SIGTERM.
     """
 
     def __init__(self, escalate: bool = True) -> None:

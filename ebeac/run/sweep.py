@@ -92,7 +92,7 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
                     lock.release()
                     lock = fresh
                 trainer = Trainer(TrainConfig.from_dict(config_dict), lock=lock)
-            trainer.stop = StopRequest(escalate=False)  # the cancel and any raylet SIGTERM: one request
+            trainer.stop = StopRequest(escalate=False)  # stopped by the driver's cancel; the driver escalates
             row = trainer.train()
             record = {"status": "finished", "final": {k: v for k, v in row.items() if isinstance(v, int | float)}}
         except Interrupted as exc:  # the sweep was stopped (ray.cancel), or its stop file: a checkpoint was written

@@ -20,7 +20,8 @@
 #                                       # cores, each one trial after another by the rule, and --stop-all
 # A partly run trial needs its minutes scaled to the steps it has left (its metrics.csv's last env_steps; addendum
 # 2026-12-24 04:47 UTC).
-# V1_DRY_RUN=1 prints the command instead of running it (and why, on stderr); else why goes to logs/chain.log.
+# V1_DRY_RUN=1 prints the command instead of running it (and why, on stderr), at once: with --cores the first core's
+# choice, with --stop-all the stop requests it would make now. Else why goes to logs/chain.log.
 # Minutes a trial needs, one core at nice 19 on the AMD EPYC: measured with nothing heavy beside it SAC 63-70 and
 # EBE-AC(0.1) 92-108 (RESULTS.md, "Compute so far (v1)"), so 75 and 110 with a margin; CrossQ is not measured on v1
 # (a guess between the two: 110). V1_SAC_MIN, V1_EBEAC_MIN and V1_CROSSQ_MIN override them. Part 3 from its
@@ -231,7 +232,7 @@ stop_all() {  # END_EPOCH: from STOP_LEAD minutes before it to 2.5 minutes befor
     # last checkpoint, less the time since that checkpoint) to stop at its next checkpoint
     local end=$1 wait f dir sweep name need since
     wait=$((end - LEAD_S - $(date +%s)))
-    [ "$wait" -gt 0 ] && sleep "$wait"
+    [ "$wait" -gt 0 ] && [ -z "${V1_DRY_RUN:-}" ] && sleep "$wait"   # a dry run looks once, now
     while :; do
         for f in runs/sweeps/v1-*/*/trial.json; do
             dir=$(dirname "$f")
@@ -286,6 +287,11 @@ if [ "${1:-}" = --cores ]; then  # a whole session: K cores by the rule, and --s
     case "$2" in ''|*[!0-9]*) k=0 ;; *) k=$((10#$2)) ;; esac
     [ "$k" -ge 1 ] || { echo "v1_next.sh: K must be a whole number >= 1, got '$2'" >&2; exit 2; }
     end=$(epoch "$3") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$3'" >&2; exit 2; }
+    if [ -n "${V1_DRY_RUN:-}" ]; then   # the first core's choice; the others choose once it has started
+        echo "dry run: the first of $k cores would start this; the others choose once it runs" >&2
+        bash "$self" "$end"
+        exit $?
+    fi
     say "session: $k cores until $(date -u -d "@$end" +%H:%M)"
     for f in runs/sweeps/v1-*/*/stop-at-checkpoint; do   # left by a session that ended before the checkpoint
         [ -e "$f" ] && ! training "$(dirname "$f")" && rm -f "$f" && say "$f: removed (left by an earlier session)"

@@ -196,7 +196,7 @@ def test_stop_all_asks_each_trial_in_training_that_cannot_finish_to_stop_at_its_
     held) that cannot finish by END; none in one that can (SAC at 299k of 300k: 1 minute), in one whose trial.json
     says running but that nobody trains (a trial killed earlier), or in a finished one. The dry run only lists them;
     the real one polls until 2.5 minutes before END. A trial's minutes are less the time since its last checkpoint.
-    Earlier than STOP_LEAD before END it waits."""
+    Earlier than STOP_LEAD before END the real one waits; the dry run never does."""
     trials = (("v1-main", "sac-s9", "running"), ("v1-main", f"{E}-s8", "finished"), ("v1-main", "sac-s8", "running"),
               ("v1-reuse-pickandplace", "sac-s0", "running"), ("v1-diayn", "diayn-s0", "running"))  # fmt: skip
     for folder, name, status in trials:
@@ -229,11 +229,18 @@ def test_stop_all_asks_each_trial_in_training_that_cannot_finish_to_stop_at_its_
             "runs/sweeps/v1-reuse-pickandplace/sac-s0/stop-at-checkpoint",
         ]
         assert (tree / "logs" / "chain.log").read_text().count("asked to stop at its next checkpoint") == 2  # once
-        t0 = time.time()  # 10 minutes and 3 seconds before END: it waits those 3 seconds first
         for f in tree.glob("runs/sweeps/*/*/stop-at-checkpoint"):
             f.unlink()
-        late = _next(tree, 0, "--stop-all", str(int(t0) + 10 * 60 + 3))
-        assert late.stdout.count("touch ") == 2 and time.time() - t0 >= 2
+        t0 = time.time()  # an hour before END the dry run looks at once (it never waits for its time)
+        early = _next(tree, 0, "--stop-all", str(int(t0) + 3600))
+        assert early.stdout.count("touch ") == 2 and time.time() - t0 < 30
+        assert not list(tree.glob("runs/sweeps/*/*/stop-at-checkpoint"))
+        t0 = time.time()  # STOP_LEAD (80 s here) and 3 seconds before END, the real one waits those 3 seconds first
+        lead = env | {"V1_STOP_LEAD_S": "80"}
+        late = subprocess.run(["bash", "sweeps/v1_next.sh", "--stop-all", str(int(t0) + 83)], cwd=tree,
+                              capture_output=True, text=True, env=lead, timeout=60)  # fmt: skip
+        assert late.returncode == 0 and time.time() - t0 >= 2
+        assert len(list(tree.glob("runs/sweeps/*/*/stop-at-checkpoint"))) == 2
     finally:
         for proc in held:
             proc.kill()
@@ -309,3 +316,13 @@ def test_cores_runs_a_session_one_trial_after_another_and_stops_them_at_the_end(
         out = subprocess.run(["bash", "sweeps/v1_next.sh", "--cores", bad, end], cwd=tree, capture_output=True,
                              text=True, env=env, timeout=60)  # fmt: skip
         assert out.returncode == 2 and out.stderr.strip() == f"v1_next.sh: {why}"
+
+
+def test_cores_dry_run_prints_the_first_cores_choice_at_once(tree):
+    """``V1_DRY_RUN=1 --cores 2 END`` prints what the first core would start and returns at once, starting nothing
+    and waiting for no --stop-all time (it once slept until then)."""
+    t0 = time.time()
+    dry = _next(tree, 240, "--cores", "2", str(int(t0) + 240 * 60))
+    assert dry.returncode == 0 and dry.stdout == _cmd("sac 0"), (dry.stdout, dry.stderr)
+    assert "the first of 2 cores would start this" in dry.stderr and time.time() - t0 < 30
+    assert not (tree / "logs" / "chain.log").exists() and not (tree / "runs").exists()

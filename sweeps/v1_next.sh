@@ -21,7 +21,8 @@
 # A partly run trial needs its minutes scaled to the steps it has left (its metrics.csv's last env_steps; addendum
 # 2026-12-24 04:47 UTC).
 # V1_DRY_RUN=1 prints the command instead of running it (and why, on stderr), at once: with --cores the first core's
-# choice, with --stop-all the stop requests it would make now. Else why goes to logs/chain.log.
+# choice, with --core the choice it would make once TRIAL_DIR has ended, with --stop-all the stop requests it would
+# make if its time were now. Else why goes to logs/chain.log.
 # Minutes a trial needs, one core at nice 19 on the AMD EPYC: measured with nothing heavy beside it SAC 63-70 and
 # EBE-AC(0.1) 92-108 (RESULTS.md, "Compute so far (v1)"), so 75 and 110 with a margin; CrossQ is not measured on v1
 # (a guess between the two: 110). V1_SAC_MIN, V1_EBEAC_MIN and V1_CROSSQ_MIN override them. Part 3 from its
@@ -274,6 +275,11 @@ if [ "${1:-}" = --core ]; then
     dir=$2
     end=$(epoch "$3") || { echo "v1_next.sh: END must be HH:MM (UTC) or epoch seconds, got '$3'" >&2; exit 2; }
     [ -f "$dir/trial.json" ] || { echo "v1_next.sh: no trial at $dir (no trial.json)" >&2; exit 2; }
+    if [ -n "${V1_DRY_RUN:-}" ]; then   # what this core would start once that trial has ended
+        echo "dry run: once $dir has ended, this core would start this" >&2
+        bash "$self" "$end"
+        exit $?
+    fi
     # until it ends (finished, failed or interrupted: the core is free either way) or --stop-all's time has come
     while [ "$(status "$dir/trial.json")" = running ] && [ $(($(date +%s) + LEAD_S)) -lt "$end" ]; do
         sleep 30

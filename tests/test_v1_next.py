@@ -235,11 +235,11 @@ def test_stop_all_asks_each_trial_in_training_that_cannot_finish_to_stop_at_its_
         early = _next(tree, 0, "--stop-all", str(int(t0) + 3600))
         assert early.stdout.count("touch ") == 2 and time.time() - t0 < 30
         assert not list(tree.glob("runs/sweeps/*/*/stop-at-checkpoint"))
-        t0 = time.time()  # STOP_LEAD (80 s here) and 3 seconds before END, the real one waits those 3 seconds first
+        t0 = time.time()  # STOP_LEAD (80 s here) and 8 seconds before END, the real one waits those 8 seconds first
         lead = env | {"V1_STOP_LEAD_S": "80"}
-        late = subprocess.run(["bash", "sweeps/v1_next.sh", "--stop-all", str(int(t0) + 83)], cwd=tree,
+        late = subprocess.run(["bash", "sweeps/v1_next.sh", "--stop-all", str(int(t0) + 88)], cwd=tree,
                               capture_output=True, text=True, env=lead, timeout=60)  # fmt: skip
-        assert late.returncode == 0 and time.time() - t0 >= 2
+        assert late.returncode == 0 and time.time() - t0 >= 7
         assert len(list(tree.glob("runs/sweeps/*/*/stop-at-checkpoint"))) == 2
     finally:
         for proc in held:
@@ -318,11 +318,22 @@ def test_cores_runs_a_session_one_trial_after_another_and_stops_them_at_the_end(
         assert out.returncode == 2 and out.stderr.strip() == f"v1_next.sh: {why}"
 
 
-def test_cores_dry_run_prints_the_first_cores_choice_at_once(tree):
-    """``V1_DRY_RUN=1 --cores 2 END`` prints what the first core would start and returns at once, starting nothing
-    and waiting for no --stop-all time (it once slept until then)."""
-    t0 = time.time()
-    dry = _next(tree, 240, "--cores", "2", str(int(t0) + 240 * 60))
-    assert dry.returncode == 0 and dry.stdout == _cmd("sac 0"), (dry.stdout, dry.stderr)
-    assert "the first of 2 cores would start this" in dry.stderr and time.time() - t0 < 30
-    assert not (tree / "logs" / "chain.log").exists() and not (tree / "runs").exists()
+def test_dry_runs_of_cores_and_core_print_one_choice_at_once(tree):
+    """``V1_DRY_RUN=1 --cores 2 END`` prints what the first core would start, and ``--core TRIAL_DIR END`` what its
+    core would start once that trial has ended; each returns at once, starting nothing (a fake ebeac-sweep on PATH
+    would log a call), writing no log, and waiting neither for --stop-all's time nor for the trial (they once did)."""
+    fake = tree / "bin" / "ebeac-sweep"
+    fake.parent.mkdir()
+    fake.write_text('#!/bin/bash\necho "$*" >> calls.txt\n')
+    fake.chmod(0o755)
+    env = {"PATH": f"{fake.parent}:{Path(sys.executable).parent}:/usr/bin:/bin", "V1_DRY_RUN": "1"}
+    _trial(tree, "runs/sweeps/v1-main", "crossq-s0", "running")
+    end = str(int(time.time()) + 240 * 60)
+    for args, why in ((["--cores", "2", end], "the first of 2 cores would start this"),
+                      (["--core", "runs/sweeps/v1-main/crossq-s0", end], "this core would start this")):  # fmt: skip
+        t0 = time.time()
+        dry = subprocess.run(["bash", "sweeps/v1_next.sh", *args], cwd=tree, capture_output=True, text=True, env=env,
+                             timeout=60)  # fmt: skip
+        assert dry.returncode == 0 and dry.stdout == _cmd("sac 0"), (dry.stdout, dry.stderr)
+        assert why in dry.stderr and time.time() - t0 < 30
+    assert not (tree / "calls.txt").exists() and not (tree / "logs" / "chain.log").exists()

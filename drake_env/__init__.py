@@ -26,9 +26,8 @@ TASKS = (
 )
 """(id, entry point, step limit) of every registered env: a new task is its file plus one line here."""
 
-# Gymnasium warns on every gym.make of an id with a newer version. v0 stays the default of ebeac-train and the id of
-# every committed result, and older versions stay in use on purpose (results name the id they ran on), so that
-# warning would only be noise here.
+# Gymnasium warns on every gym.make of an id with a newer version. Older versions stay in use on purpose (v0 is the id
+# of every v0 result, and each result names the id it ran on), so that warning would only be noise here.
 warnings.filterwarnings("ignore", message=r".*drake_env/\w+-v\d+ is out of date")
 
 for _id, _entry, _steps in TASKS:

@@ -468,20 +468,66 @@ def test_a_continuation_killed_on_the_way_is_not_finished(tmp_path, monkeypatch)
     assert sweep_grid.trial_status(trial) == "finished"
 
 
-def test_a_sweep_leaves_a_trial_in_training_alone(tmp_path):
+def test_a_sweep_leaves_a_trial_in_training_alone(tmp_path, monkeypatch):
     sweep_dir = tmp_path / "s"
     spec = sweep_cli.build_spec(_parse(_sweep_args(sweep_dir, "--set", "total_steps=60")))
     cfg = sweep_grid.grid(spec)[0][1].to_dict()
     trial = sweep_dir / "sac-s0"
     lock = rundir.RunDirLock(trial)  # as another process training it (before its first checkpoint) would
     (trial / "metrics.csv").write_text("env_steps\n")
+    monkeypatch.setattr(sweep, "TRIAL_LOCK_WAIT_S", 0.3)  # it waits that long for the lock, then gives up
     try:
         record = sweep.run_trial(cfg, 1)
     finally:
         lock.release()
-    assert record["status"] == "failed" and "in use by another training process" in record["error"]
+    assert record["status"] == "failed"
+    assert "in use by another training process (or resume), still after waiting 0.3 s" in record["error"]
     assert not (sweep_dir / ".discarded").exists() and (trial / "metrics.csv").read_text() == "env_steps\n"
     assert not (trial / "trial.json").exists()
+
+
+def test_a_trial_waits_for_a_lock_let_go_meanwhile_and_trains(tmp_path, monkeypatch):
+    """A trial run again after a lost node can find its folder's lock still held (the lost worker not yet gone, or
+    a file server that keeps a dead client's locks until its lease ends): it waits, and trains once it is let go."""
+    import threading
+
+    cfg = sweep_grid.grid(sweep_cli.build_spec(_parse(_sweep_args(tmp_path / "s"))))[0][1].to_dict()
+    trial = Path(cfg["run_dir"])
+    held = rundir.RunDirLock(trial)
+    let_go = threading.Event()
+
+    def release() -> None:
+        let_go.set()  # set first: a lock taken after this point was taken after the release began
+        held.release()
+
+    monkeypatch.setattr(sweep, "TRIAL_LOCK_WAIT_S", 60.0)
+    timer = threading.Timer(1.0, release)
+    timer.start()
+    try:
+        record = sweep.run_trial(cfg, 1)
+    finally:
+        timer.cancel()
+        held.release()
+    assert let_go.is_set() and record["status"] == "finished" and record["final"]["env_steps"] == 120
+    # the plain lock (as ebeac-train takes it) still refuses at once, and a wait that ends keeps nothing open
+    held = rundir.RunDirLock(trial)
+    try:
+        with pytest.raises(rundir.RunDirInUse, match=r"in use by another training process \(or resume\); wait"):
+            rundir.RunDirLock(trial)
+        opened = len(os.listdir("/proc/self/fd"))
+        with pytest.raises(rundir.RunDirInUse, match="still after waiting 0.2 s"):
+            rundir.RunDirLock(trial, wait_s=0.2)
+        assert len(os.listdir("/proc/self/fd")) == opened
+
+        def interrupted(seconds: float) -> None:
+            raise KeyboardInterrupt  # a Ctrl-C, or Ray's cancel, while it waits
+
+        monkeypatch.setattr(rundir.time, "sleep", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            rundir.RunDirLock(trial, wait_s=30.0)
+        assert len(os.listdir("/proc/self/fd")) == opened
+    finally:
+        held.release()
 
 
 def test_the_run_lock_is_released_on_errors_and_garbage_collection_and_not_inherited(fake_heuristics, tmp_path):

@@ -6,6 +6,7 @@ import contextlib
 import errno
 import logging
 import os
+import time
 from datetime import datetime
 from pathlib import Path
 
@@ -76,16 +77,39 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_close_held_locks_in_child)
 
 
+_HELD = (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES)
+"""The errors of a non-blocking ``flock`` on a file that another open file description has locked."""
+
+_LOCK_POLL_S = 0.5
+
+
+def _flock_by(fcntl, fd: int, deadline: float) -> None:
+    """Take the exclusive ``flock`` on ``fd``, trying again every :data:`_LOCK_POLL_S` while it is held elsewhere,
+    until ``deadline`` (``time.monotonic``); then the last error is raised. Never blocks in the kernel: a wait
+    can be interrupted, and ends on time."""
+    while True:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return
+        except OSError as exc:
+            left = deadline - time.monotonic()
+            if exc.errno not in _HELD or left <= 0:
+                raise
+            time.sleep(min(_LOCK_POLL_S, left))
+
+
 class RunDirLock:
     """An exclusive advisory lock (``flock``) on ``run_dir/.lock``, held while a trainer writes the run.
 
     Released by :meth:`release`, when the object is collected, or when the process dies (a killed run leaves no
     stale lock; forked children close their inherited copy at once). Raises :class:`RunDirInUse` if the folder is
-    locked. Where ``flock`` is unavailable (not POSIX) or unsupported by the file system, it locks nothing.
+    locked, at once or, with ``wait_s``, if it is still locked that many seconds later. Where ``flock`` is unavailable
+    (not POSIX) or unsupported by the file system, it locks nothing.
     """
 
-    def __init__(self, run_dir: Path) -> None:
+    def __init__(self, run_dir: Path, wait_s: float = 0.0) -> None:
         self.fd: int | None = None
+        deadline = time.monotonic() + wait_s
         self._pid = os.getpid()
         try:
             import fcntl
@@ -104,13 +128,16 @@ class RunDirLock:
                 raise UserInputError(f"{run_dir}: cannot create the run folder or its .lock file ({exc.strerror}); "
                                      "give a folder that can be written") from None  # fmt: skip
             try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as exc:
+                _flock_by(fcntl, fd, deadline)
+            except BaseException as exc:  # an OSError, or an interrupt while it waits: the descriptor goes
                 os.close(fd)
-                if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                if not isinstance(exc, OSError):
+                    raise
+                if exc.errno in _HELD:
+                    waited = f", still after waiting {wait_s:g} s" if wait_s > 0 else ""
                     raise RunDirInUse(
-                        f"{run_dir} is in use by another training process (or resume); wait for it or use a new "
-                        "--run-dir"
+                        f"{run_dir} is in use by another training process (or resume){waited}; wait for it or use "
+                        "a new --run-dir"
                     ) from None
                 log.warning("%s: cannot lock the run directory (%s); going on unlocked", run_dir, exc)
                 return

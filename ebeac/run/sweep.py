@@ -52,6 +52,13 @@ from ebeac.run.sweep_grid import (
 log = logging.getLogger("ebeac.sweep")
 
 
+TRIAL_LOCK_WAIT_S = 180.0
+"""Seconds a trial waits for its run folder's lock before it is recorded failed. A trial that Ray runs again after
+a lost node can find the lock still held: by the lost node's worker, which may not have exited yet, or, on shared
+storage, for as long as the file server keeps a dead client's locks (an NFSv4 lease, 90 s by default on Linux). A
+trial that another live sweep trains is left alone after the wait, as before."""
+
+
 def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
     """Train (or resume) one trial; returns its status record. Runs inside a Ray task."""
     import torch
@@ -65,7 +72,8 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
     run_dir = Path(config_dict["run_dir"])
     t0 = time.time()
     try:
-        lock = RunDirLock(run_dir)  # held from the first look at the trial's files to the end of its training
+        # held from the first look at the trial's files to the end of its training
+        lock = RunDirLock(run_dir, wait_s=TRIAL_LOCK_WAIT_S)
     except RunDirInUse as exc:  # another sweep or run is training it: leave its files alone
         return {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "wall_s": 0.0}
     trainer = None

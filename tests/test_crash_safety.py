@@ -481,35 +481,43 @@ def test_a_sweep_leaves_a_trial_in_training_alone(tmp_path, monkeypatch):
     finally:
         lock.release()
     assert record["status"] == "failed"
-    assert "in use by another training process (or resume), still after waiting 0.3 s" in record["error"]
+    assert "in use by another training process (a sweep or ebeac-train), still after waiting 0.3 s" in record["error"]
     assert not (sweep_dir / ".discarded").exists() and (trial / "metrics.csv").read_text() == "env_steps\n"
     assert not (trial / "trial.json").exists()
 
 
 def test_a_trial_waits_for_a_lock_let_go_meanwhile_and_trains(tmp_path, monkeypatch):
     """A trial run again after a lost node can find its folder's lock still held (the lost worker not yet gone, or
-    a file server that keeps a dead client's locks until its lease ends): it waits, and trains once it is let go."""
-    import threading
+    a file server that keeps a dead client's locks until its lease ends): it waits, and trains once it is let go;
+    if the holder finished the trial meanwhile, it is not run again."""
+    import time
 
     cfg = sweep_grid.grid(sweep_cli.build_spec(_parse(_sweep_args(tmp_path / "s"))))[0][1].to_dict()
     trial = Path(cfg["run_dir"])
+    naps: list[float] = []
     held = rundir.RunDirLock(trial)
-    let_go = threading.Event()
 
-    def release() -> None:
-        let_go.set()  # set first: a lock taken after this point was taken after the release began
-        held.release()
+    def nap(seconds: float) -> None:  # the wait's first poll found the lock held; then its holder lets go
+        naps.append(seconds)
+        if len(naps) == 1:
+            held.release()
 
+    monkeypatch.setattr(rundir, "_sleep", nap)
     monkeypatch.setattr(sweep, "TRIAL_LOCK_WAIT_S", 60.0)
-    timer = threading.Timer(1.0, release)
-    timer.start()
-    try:
-        record = sweep.run_trial(cfg, 1)
-    finally:
-        timer.cancel()
-        held.release()
-    assert let_go.is_set() and record["status"] == "finished" and record["final"]["env_steps"] == 120
+    record = sweep.run_trial(cfg, 1)
+    assert naps == [0.5] and record["status"] == "finished" and record["final"]["env_steps"] == 120
+    # held again, as by the process that finished it: once let go, its record stands and nothing runs again
+    written = {p.name: p.stat().st_mtime_ns for p in trial.rglob("*") if p.is_file() and p.name != ".lock"}
+    naps.clear()
+    held = rundir.RunDirLock(trial)
+    text = (trial / "trial.json").read_text()  # compared as text: the record holds NaNs (never equal as floats)
+    assert text == json.dumps(record, indent=2, sort_keys=True) + "\n"
+    assert json.dumps(sweep.run_trial(cfg, 1), indent=2, sort_keys=True) + "\n" == text
+    assert naps == [0.5] and written == {
+        p.name: p.stat().st_mtime_ns for p in trial.rglob("*") if p.is_file() and p.name != ".lock"
+    }
     # the plain lock (as ebeac-train takes it) still refuses at once, and a wait that ends keeps nothing open
+    monkeypatch.setattr(rundir, "_sleep", time.sleep)
     held = rundir.RunDirLock(trial)
     try:
         with pytest.raises(rundir.RunDirInUse, match=r"in use by another training process \(or resume\); wait"):
@@ -522,7 +530,7 @@ def test_a_trial_waits_for_a_lock_let_go_meanwhile_and_trains(tmp_path, monkeypa
         def interrupted(seconds: float) -> None:
             raise KeyboardInterrupt  # a Ctrl-C, or Ray's cancel, while it waits
 
-        monkeypatch.setattr(rundir.time, "sleep", interrupted)
+        monkeypatch.setattr(rundir, "_sleep", interrupted)
         with pytest.raises(KeyboardInterrupt):
             rundir.RunDirLock(trial, wait_s=30.0)
         assert len(os.listdir("/proc/self/fd")) == opened

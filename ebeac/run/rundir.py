@@ -81,21 +81,24 @@ _HELD = (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES)
 """The errors of a non-blocking ``flock`` on a file that another open file description has locked."""
 
 _LOCK_POLL_S = 0.5
+_sleep = time.sleep  # the wait's own name for it: tests replace it without touching other threads' sleeps
 
 
-def _flock_by(fcntl, fd: int, deadline: float) -> None:
+def _flock_by(fcntl, fd: int, deadline: float) -> bool:
     """Take the exclusive ``flock`` on ``fd``, trying again every :data:`_LOCK_POLL_S` while it is held elsewhere,
-    until ``deadline`` (``time.monotonic``); then the last error is raised. Never blocks in the kernel: a wait
-    can be interrupted, and ends on time."""
+    until ``deadline`` (``time.monotonic``); then the last error is raised. Returns whether it had to wait. It never
+    blocks waiting for the holder (``LOCK_NB``), so a wait can be interrupted and ends on time."""
+    waited = False
     while True:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            return
+            return waited
         except OSError as exc:
             left = deadline - time.monotonic()
             if exc.errno not in _HELD or left <= 0:
                 raise
-            time.sleep(min(_LOCK_POLL_S, left))
+            _sleep(min(_LOCK_POLL_S, left))
+            waited = True
 
 
 class RunDirLock:
@@ -103,12 +106,14 @@ class RunDirLock:
 
     Released by :meth:`release`, when the object is collected, or when the process dies (a killed run leaves no
     stale lock; forked children close their inherited copy at once). Raises :class:`RunDirInUse` if the folder is
-    locked, at once or, with ``wait_s``, if it is still locked that many seconds later. Where ``flock`` is unavailable
-    (not POSIX) or unsupported by the file system, it locks nothing.
+    locked, at once or, with ``wait_s``, if it is still locked that many seconds later (:attr:`waited` then says
+    whether it found the lock held first). Where ``flock`` is unavailable (not POSIX) or unsupported by the file
+    system, it locks nothing.
     """
 
     def __init__(self, run_dir: Path, wait_s: float = 0.0) -> None:
         self.fd: int | None = None
+        self.waited = False
         deadline = time.monotonic() + wait_s
         self._pid = os.getpid()
         try:
@@ -128,7 +133,7 @@ class RunDirLock:
                 raise UserInputError(f"{run_dir}: cannot create the run folder or its .lock file ({exc.strerror}); "
                                      "give a folder that can be written") from None  # fmt: skip
             try:
-                _flock_by(fcntl, fd, deadline)
+                self.waited = _flock_by(fcntl, fd, deadline) or self.waited
             except BaseException as exc:  # an OSError, or an interrupt while it waits: the descriptor goes
                 os.close(fd)
                 if not isinstance(exc, OSError):
@@ -145,6 +150,9 @@ class RunDirLock:
                 same = os.fstat(fd).st_ino == os.stat(path).st_ino
             except FileNotFoundError:
                 same = False
+            except BaseException:  # an interrupt here must not leave the lock held by a lost descriptor
+                os.close(fd)
+                raise
             if same:  # not a lock file that was moved away (a discarded trial) or replaced meanwhile
                 self.fd = fd
                 _HELD_LOCK_FDS.add(fd)

@@ -53,10 +53,12 @@ log = logging.getLogger("ebeac.sweep")
 
 
 TRIAL_LOCK_WAIT_S = 180.0
-"""Seconds a trial waits for its run folder's lock before it is recorded failed. A trial that Ray runs again after
-a lost node can find the lock still held: by the lost node's worker, which may not have exited yet, or, on shared
-storage, for as long as the file server keeps a dead client's locks (an NFSv4 lease, 90 s by default on Linux). A
-trial that another live sweep trains is left alone after the wait, as before."""
+"""Seconds a trial waits for its run folder's lock before it is recorded failed and left alone. A trial that Ray
+runs again after a lost node can find the lock still held: by the lost node's worker, which may not have exited yet,
+or, on shared storage, for as long as the file server keeps a dead client's locks (on NFSv4, up to a lease after the
+client's last renewal: 90 s by default on Linux's server; NFSv3 keeps them until the client restarts, which no wait
+covers). A trial that another live sweep or run trains is left alone after the wait, as before, and one that it
+finished meanwhile is not run again."""
 
 
 def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
@@ -70,14 +72,20 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
 
     torch.set_num_threads(max(1, int(cpus)))
     run_dir = Path(config_dict["run_dir"])
-    t0 = time.time()
     try:
         # held from the first look at the trial's files to the end of its training
         lock = RunDirLock(run_dir, wait_s=TRIAL_LOCK_WAIT_S)
-    except RunDirInUse as exc:  # another sweep or run is training it: leave its files alone
-        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "wall_s": 0.0}
+    except RunDirInUse:  # another sweep or run is training it: leave its files alone
+        error = (
+            f"RunDirInUse: {run_dir} is in use by another training process (a sweep or ebeac-train), still after "
+            f"waiting {TRIAL_LOCK_WAIT_S:g} s; left alone: rerun this sweep once that process has ended"
+        )
+        return {"status": "failed", "error": error, "wall_s": 0.0}
+    t0 = time.time()
     trainer = None
     try:
+        if lock.waited and _finished_to(run_dir, config_dict["total_steps"]):
+            return _read_record(run_dir)  # the process it waited for finished it: nothing to run again
         try:
             files.write_json(run_dir / STATUS_FILE, {"status": "running"})  # killed on the way: not "finished"
             if (run_dir / "checkpoints" / checkpoint.STATE_FILE).is_file():
@@ -117,6 +125,14 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
     finally:
         lock.release()
     return record
+
+
+def _finished_to(run_dir: Path, total_steps: int) -> bool:
+    """Whether the trial's record says it finished at ``total_steps`` or beyond."""
+    record = _read_record(run_dir) or {}
+    final = record.get("final")
+    done = final.get("env_steps") if isinstance(final, dict) else None
+    return record.get("status") == "finished" and isinstance(done, int | float) and done >= total_steps
 
 
 def _discard(run_dir: Path) -> Path:

@@ -84,7 +84,7 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
     t0 = time.time()
     trainer = None
     try:
-        if lock.waited and _finished_to(run_dir, config_dict["total_steps"]):
+        if lock.waited and trial_status(run_dir) == "finished" and progress(run_dir) >= config_dict["total_steps"]:
             return _read_record(run_dir)  # the process it waited for finished it: nothing to run again
         try:
             files.write_json(run_dir / STATUS_FILE, {"status": "running"})  # killed on the way: not "finished"
@@ -125,14 +125,6 @@ def run_trial(config_dict: dict[str, Any], cpus: float) -> dict[str, Any]:
     finally:
         lock.release()
     return record
-
-
-def _finished_to(run_dir: Path, total_steps: int) -> bool:
-    """Whether the trial's record says it finished at ``total_steps`` or beyond."""
-    record = _read_record(run_dir) or {}
-    final = record.get("final")
-    done = final.get("env_steps") if isinstance(final, dict) else None
-    return record.get("status") == "finished" and isinstance(done, int | float) and done >= total_steps
 
 
 def _discard(run_dir: Path) -> Path:
